@@ -23,7 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from . import __version__
 from .config import ConfigError
-from .measures import best_run_score, episode_measures
+from .measures import best_run_score, episode_measures, learning_summary
 from .results import ResultFileError, load_policy, read_json, save_policy, save_table, write_json
 from .interfaces import Simulator
 from .runner import Plugins, Progress, build, choose_engine, plugin_config, run_test_protocol, train
@@ -229,6 +229,9 @@ class Job:
                 policies[run] = {k: np.array(v) for k, v in p.learner.policy().items()}
                 scores[run] = best_run_score(df, p.learner.cfg.episodes)
         best = max(scores, key=scores.get) if scores else 0
+        learning = learning_summary(pd.concat(tables), p.learner.cfg.episodes) if tables else None
+        if learning:
+            log.info("%s learning over %d runs: %s", self.method, cfg.runs, describe_learning(learning))
         if cfg.evaluate.enabled:
             sim = self.test_simulator()
             stats = self.test(best, policies.get(best), sim)
@@ -240,11 +243,19 @@ class Job:
 
             learning_curve(episodes, self.dir / "learning_curve.png", title=self.method)
         record = {"status": "ok", "method": self.method, "key": job_key(cfg), "best_run": best,
-                  "scores": scores, "seconds": time.perf_counter() - t0, "rows": len(episodes),
+                  "scores": scores, "learning": learning, "seconds": time.perf_counter() - t0, "rows": len(episodes),
                   "steps": int(episodes["steps"].sum()) if len(episodes) else 0,
                   "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
         write_json(self.dir / "job.json", record)
         return record
+
+
+def describe_learning(learning: dict) -> str:
+    """One line: early against late episodes (t_DP, %t_FS, share of episodes reaching the goal)."""
+    return "; ".join(
+        f"episodes {w['first']}-{w['last']}: t_DP {w['t_dp']:.1f} s, %t_FS {w['pct_t_fs']:.1f}, "
+        f"goal {100 * w['goal']:.0f} % (runs {100 * w['goal_runs_min']:.0f}-{100 * w['goal_runs_max']:.0f} %)"
+        for w in learning.values())
 
 
 RESULT_FILES = ("job.json", "episodes.parquet", "learning_curve.png")

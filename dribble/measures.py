@@ -42,3 +42,21 @@ def best_run_score(train: pd.DataFrame, episodes: int, window_start: float = 0.7
     """Sum of the three agents' mean rewards over episodes >= 0.7 K (the paper's best-run rule)."""
     late = train[train["episode"] >= window_start * episodes]
     return float(late[["reward_x", "reward_y", "reward_theta"]].mean().sum())
+
+
+def learning_summary(train: pd.DataFrame, episodes: int, early_fraction: float = 0.05,
+                     window_start: float = 0.7) -> dict[str, dict[str, float]]:
+    """Has the learner learned? The first 5 % of the K episodes (1-100 of 2000) against the paper's
+    final window (episodes > 0.7 K, 1401-2000), pooled over runs: mean t_DP, mean %t_FS, the
+    fraction of episodes that reached the goal, and the spread of that fraction between runs."""
+    early_end = max(1, round(early_fraction * episodes))
+    out = {}
+    for name, rows in (("early", train[train["episode"] <= early_end]),
+                       ("late", train[train["episode"] > window_start * episodes])):
+        goal = rows["termination"] == "goal"
+        per_run = goal.groupby(rows["run"]).mean() if "run" in rows else goal.mean()
+        out[name] = {"first": int(rows["episode"].min()), "last": int(rows["episode"].max()),
+                     "t_dp": float(rows["t_dp"].mean()), "pct_t_fs": float(rows["pct_t_fs"].mean()),
+                     "goal": float(goal.mean()),
+                     "goal_runs_min": float(np.min(per_run)), "goal_runs_max": float(np.max(per_run))}
+    return out

@@ -1,0 +1,51 @@
+"""Per-episode measures and the summaries built on them, on hand-made statistics."""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from dribble.measures import best_run_score, episode_measures, learning_summary
+
+GOAL, BALL_LOST = 1, 2
+
+
+def test_episode_measures_by_hand():
+    # 15 steps, 3 of them in fault, reward sums (-15, 30, 45), ended at the goal
+    stats = np.array([[15, 3, -15.0, 30.0, 45.0, GOAL, 0]])
+    row = episode_measures(stats, dt=0.2, report_speedup=1.5, t_dp_max=100.0).iloc[0]
+    assert row.t_dp == pytest.approx(2.0)  # 15 * 0.2 / 1.5
+    assert row.pct_t_fs == pytest.approx(20.0)
+    assert (row.reward_x, row.reward_y, row.reward_theta) == pytest.approx((-1.0, 2.0, 3.0))
+    assert row.fitness == pytest.approx(0.5 * ((1 - 2.0 / 100) + 0.2))
+    assert row.termination == "goal"
+
+
+def _train(goals_by_run: dict[int, list[bool]], pct: float = 10.0) -> pd.DataFrame:
+    rows = []
+    for run, goals in goals_by_run.items():
+        for e, g in enumerate(goals, start=1):
+            rows.append({"run": run, "episode": e, "t_dp": 60.0 if g else 3.0, "pct_t_fs": pct if g else 60.0,
+                         "termination": "goal" if g else "ball_lost",
+                         "reward_x": float(run), "reward_y": 0.0, "reward_theta": 0.0})
+    return pd.DataFrame(rows)
+
+
+def test_learning_summary_windows_and_goal_share():
+    # K = 40: early = episodes 1-2 (5 %), late = episodes 29-40 (> 0.7 K)
+    run0 = [False] * 28 + [True] * 12          # every late episode at the goal
+    run1 = [False] * 28 + [True] * 3 + [False] * 9  # a quarter of them
+    s = learning_summary(_train({0: run0, 1: run1}), episodes=40)
+    assert (s["early"]["first"], s["early"]["last"]) == (1, 2)
+    assert (s["late"]["first"], s["late"]["last"]) == (29, 40)
+    assert s["early"]["goal"] == 0.0 and s["early"]["pct_t_fs"] == 60.0
+    assert s["late"]["goal"] == pytest.approx(15 / 24)
+    assert (s["late"]["goal_runs_min"], s["late"]["goal_runs_max"]) == (0.25, 1.0)
+    assert s["late"]["pct_t_fs"] == pytest.approx((15 * 10.0 + 9 * 60.0) / 24)
+    assert s["late"]["t_dp"] == pytest.approx((15 * 60.0 + 9 * 3.0) / 24)
+
+
+def test_best_run_score_uses_the_final_window():
+    train = _train({3: [False] * 10})
+    train.loc[train.episode < 7, "reward_y"] = -100.0  # outside episodes >= 0.7 K: ignored
+    assert best_run_score(train, episodes=10) == pytest.approx(3.0)
