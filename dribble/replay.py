@@ -152,6 +152,17 @@ def _field(ax, traj: Trajectory) -> None:
             label="target", zorder=5)
 
 
+def _frame_path(ax, traj: Trajectory) -> tuple[float, float]:
+    """Field axes fitted to the episode's path, to scale; returns the x limits."""
+    (x0, x1), (y0, y1) = _path_limits(traj)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    return x0, x1
+
+
 def _path_limits(traj: Trajectory) -> tuple[tuple[float, float], tuple[float, float]]:
     xs = np.concatenate([traj.robot[:, 0], traj.ball[:, 0], [0.0, traj.target[0], traj.goal_x]]) / 1000.0
     ys = np.concatenate([traj.robot[:, 1], traj.ball[:, 1], [traj.target[1]]]) / 1000.0
@@ -184,12 +195,7 @@ def plot_trajectory(traj: Trajectory, path: Path, label: str = "") -> Path:
     ax.plot(r[0, 0], r[0, 1], "o", color=ROBOT_COLOR, markersize=7, label="start")
     ax.plot(r[-1, 0], r[-1, 1], "X", color=ROBOT_COLOR, markersize=10, label="robot at the end")
     ax.plot(b[-1, 0], b[-1, 1], "o", color=BALL_COLOR, markersize=8, markeredgecolor="k", label="ball at the end")
-    (x0, x1), (y0, y1) = _path_limits(traj)
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
+    x0, x1 = _frame_path(ax, traj)
     ax.legend(loc="upper left", fontsize=8, ncol=4, framealpha=0.9)
     ax.set_title(title(traj, label), fontsize=12)
     _inset_if_small(ax, traj, r, b, (x1 - x0))
@@ -292,12 +298,7 @@ def animate(traj: Trajectory, path: Path, label: str = "", frames: int = 120, fp
     fig, (ax, zoom) = plt.subplots(1, 2, figsize=(11.0, 4.3), gridspec_kw={"width_ratios": [2.3, 1.0]},
                                    constrained_layout=True)
     _field(ax, traj)
-    (x0, x1), (y0, y1) = _path_limits(traj)
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
+    _frame_path(ax, traj)
     robot_trail, = ax.plot([], [], color=ROBOT_COLOR, linewidth=1.5, label="robot")
     ball_trail, = ax.plot([], [], color=BALL_COLOR, linewidth=1.2, label="ball")
     robot_dot, = ax.plot([], [], "o", color=ROBOT_COLOR, markersize=6)

@@ -60,15 +60,15 @@ class KinematicConfig(WorldConfig):
     kick_clip: float = field(2.0, check=positive)
 
 
-@register("simulator", "kinematic", KinematicConfig)
-class KinematicSimulator(Simulator):
-    """Gymnasium-style ``reset(seed=...)`` / ``step(speeds)`` over :mod:`.model`."""
+class WorldSimulator(Simulator):
+    """What every simulator of the task's world holds: the :mod:`.model` parameter vector ``p``
+    (NOISE among it), the world state, geometry and observation buffers, and the step count."""
 
-    def __init__(self, cfg: KinematicConfig):
+    def __init__(self, cfg: WorldConfig, p: np.ndarray):
         super().__init__(cfg)
         self.dt = cfg.dt
         self.report_speedup = cfg.report_speedup
-        self.p = params(cfg)
+        self.p = p
         self.np_random = np.random.default_rng()
         self.world = np.zeros(model.N_WORLD)
         self.geo = np.zeros(5)
@@ -82,6 +82,14 @@ class KinematicSimulator(Simulator):
     @noise.setter
     def noise(self, value: float) -> None:
         self.p[model.P_NOISE] = value
+
+
+@register("simulator", "kinematic", KinematicConfig)
+class KinematicSimulator(WorldSimulator):
+    """Gymnasium-style ``reset(seed=...)`` / ``step(speeds)`` over :mod:`.model`."""
+
+    def __init__(self, cfg: KinematicConfig):
+        super().__init__(cfg, params(cfg))
 
     def kernel_spec(self) -> np.ndarray:
         return self.p

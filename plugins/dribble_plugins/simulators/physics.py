@@ -27,7 +27,7 @@ import numpy as np
 import pymunk
 
 from dribble.config import ConfigError, field, nonneg, positive
-from dribble.interfaces import TERMINATIONS, Simulator
+from dribble.interfaces import TERMINATIONS
 from dribble.registry import register
 
 from . import kinematic, model
@@ -78,37 +78,21 @@ def rolling_deceleration(speed: float, slow: float, fast: float, crossover: floa
 
 
 @register("simulator", "physics", PhysicsConfig)
-class PhysicsSimulator(Simulator):
+class PhysicsSimulator(kinematic.WorldSimulator):
     """Gymnasium-style ``reset(seed=...)`` / ``step(speeds)`` over a pymunk space."""
 
     skip_quiet_steps = True  # a ball at rest out of reach cannot move: no substeps then (exact)
 
     def __init__(self, cfg: PhysicsConfig):
-        super().__init__(cfg)
-        self.dt = cfg.dt
-        self.report_speedup = cfg.report_speedup
-        self.p = params(cfg)
-        self.np_random = np.random.default_rng()
-        self.world = np.zeros(model.N_WORLD)
-        self.geo = np.zeros(5)
-        self.obs = np.zeros(3)
+        super().__init__(cfg, params(cfg))
         self.rewards_out = np.zeros(3)
         self.vreq = np.zeros(3)
-        self.steps = 0
         self.h = cfg.dt / cfg.substeps
         # a robot shape never reaches further than this from the reference point (mm)
         self.reach = (math.hypot(cfg.torso_length + 2.0 * cfg.foot_radius, cfg.torso_width / 2.0)
                       + abs(cfg.foot_forward) + cfg.foot_side + cfg.foot_radius
                       + cfg.swing_gain * max(abs(v) for v in cfg.vmax + cfg.vmin) * cfg.dt)
         self._build()
-
-    @property
-    def noise(self) -> float:
-        return float(self.p[model.P_NOISE])
-
-    @noise.setter
-    def noise(self, value: float) -> None:
-        self.p[model.P_NOISE] = value
 
     # -- the world ---------------------------------------------------------------------------
     def _build(self) -> None:
