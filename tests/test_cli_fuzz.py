@@ -22,7 +22,7 @@ pytestmark = pytest.mark.slow
 QUICK = ["learner.episodes=1", "runs=1", "figures=false", "store=null", "evaluate.episodes=1",
          "evaluate.window=[1,1]"]
 KEYS = ["learner.alpha", "learner.episodes", "learner.lam", "learner.state.rho", "learner.state.rho.n",
-        "learner.actions.vx.min", "learner.features", "simulator.noise", "simulator.dmax", "simulator.vmax",
+        "learner.actions.vx.min", "learner.features", "simulator.noise", "simulator.dmax_fraction", "simulator.vmax",
         "q_init.value", "transfer.spread", "source.k_rho", "seed", "chunk", "engine", "label", "evaluate.enabled",
         "fitness.t_dp_max", "fitness.thresholds", "nosuch", "learner.nosuch", "simulator._target_",
         "learner.state._target_"]

@@ -196,13 +196,19 @@ def test_wrap_to_minus_180_180(a, wrapped):
 def test_walk_engine_rate_limit_per_step(exact):
     w = world(v=(1.0, 0.0, 0.0))
     step(w, (100.0, 40.0, -40.0), exact)
-    assert w[m.VX] == pytest.approx(1.0 + 33.3)
-    assert w[m.VY] == pytest.approx(13.3)
-    assert w[m.VTH] == pytest.approx(-20.0)
+    # dmax = vmax * (1/3, 1/3, 1/2) as the original computes it, not the rounded (33.3, 13.3, 20)
+    assert w[m.VX] == 1.0 + 100.0 * (1 / 3)
+    assert w[m.VY] == 40.0 * (1 / 3)
+    assert w[m.VTH] == -20.0
     step(w, (100.0, 40.0, -40.0), exact)
-    assert (w[m.VX], w[m.VY], w[m.VTH]) == pytest.approx((67.6, 26.6, -40.0))
+    assert (w[m.VX], w[m.VY], w[m.VTH]) == pytest.approx((1.0 + 200 / 3, 80 / 3, -40.0), rel=1e-15)
     step(w, (100.0, 40.0, -40.0), exact)
-    assert (w[m.VX], w[m.VY]) == pytest.approx((100.0, 39.9))  # 100.9 clipped to vmax 100
+    assert (w[m.VX], w[m.VY]) == (100.0, 40.0)  # 101 clipped to vmax 100; 40 reached
+
+
+def test_walk_engine_limits_follow_vmax(make_simulator):
+    sim = make_simulator(vmax=[150.0, 50.0, 45.0], vmin=[1.0, -50.0, -45.0])
+    assert sim.p[m.P_DMAX:m.P_DMAX + 3].tolist() == [150.0 * (1 / 3), 50.0 * (1 / 3), 22.5]
 
 
 def test_walk_engine_small_changes_are_reached_in_one_step(exact):
@@ -267,6 +273,9 @@ def test_perception_without_noise_is_the_truth(make_simulator):
 
 # -- rewards -------------------------------------------------------------------------------
 
+TH_DOT_TH = 250.0 ** 2 + 15.0 ** 2 + 15.0 ** 2  # 62950
+
+
 @pytest.mark.parametrize("obs, vx, expected", [
     ((100.0, 5.0, 3.0), 95.0, 95.0 / 90.0),                                  # in zone, fast enough
     ((250.0, -15.0, 15.0), 90.0, 1.0),                                       # thresholds inclusive
@@ -275,8 +284,35 @@ def test_perception_without_noise_is_the_truth(make_simulator):
     ((400.0, 0.0, 0.0), 100.0, -((1 - 100 / 90) + 400 / 250)),              # far, fast
     ((100.0, 16.0, 0.0), 90.0, -(16 / 15)),
 ])
-def test_reward_x(exact, obs, vx, expected):
-    assert m.reward_x(*obs, vx, exact) == pytest.approx(expected)
+def test_reward_x_per_term_sum(make_simulator, obs, vx, expected):
+    p = make_simulator(noise=0.0, rx_penalty="sum").p  # the paper's text
+    assert m.reward_x(*obs, vx, p) == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("obs, vx, expected", [
+    ((100.0, 5.0, 3.0), 95.0, 95.0 / 90.0),                                  # in zone: no penalty either way
+    ((250.0, -15.0, 15.0), 90.0, 1.0),
+    ((100.0, 0.0, 0.0), 45.0, -0.5),
+    # P = (v . th) / (th . th), v = (300, 20, 30): (75000 + 300 + 450) / 62950
+    ((300.0, 20.0, -30.0), 45.0, -(0.5 + 75750 / TH_DOT_TH)),
+    ((400.0, 0.0, 0.0), 100.0, -((1 - 100 / 90) + 400 * 250 / TH_DOT_TH)),  # about rho / 251.8
+    ((100.0, 16.0, 0.0), 90.0, -(16 * 15 / TH_DOT_TH)),                      # an angle weighs |angle| / 4197
+])
+def test_reward_x_least_squares_penalty_of_the_original(exact, obs, vx, expected):
+    assert m.reward_x(*obs, vx, exact) == pytest.approx(expected, rel=1e-15)
+
+
+def test_reward_x_penalty_matches_the_originals_octave_value(make_simulator):
+    # MATLAB/Octave: thres = [300 20 25] > [250 15 15]; sum(thres .* [300 20 25] .*1/[250 15 15]) = 1.2021
+    vx = 90.0  # (1 - vx / 90) = 0 leaves the penalty alone
+    lsq = -m.reward_x(300.0, 20.0, -25.0, vx, make_simulator(rx_penalty="lsq").p)
+    total = -m.reward_x(300.0, 20.0, -25.0, vx, make_simulator(rx_penalty="sum").p)
+    assert round(lsq, 4) == 1.2021
+    assert total == pytest.approx(300 / 250 + 20 / 15 + 25 / 15) == pytest.approx(4.2)
+
+
+def test_the_original_profile_computes_the_least_squares_penalty(make_simulator):
+    assert make_simulator().p[m.P_RX_PENALTY] == m.RX_LSQ
 
 
 @pytest.mark.parametrize("phi, expected", [(0.0, 2.0), (2.25, 1.5), (-2.25, 1.5), (-4.5, 1.0), (5.0, -1.0)])
@@ -294,7 +330,7 @@ def test_step_rewards_use_the_observation_and_the_requested_vx(make_simulator):
     sim = make_simulator(noise=0.0)
     sim.reset(seed=0)
     obs, r, terminated, truncated, info = sim.step([100.0, 0.0, 0.0])
-    assert sim.world[m.VX] == pytest.approx(34.3)  # the walk engine is still accelerating
+    assert sim.world[m.VX] == pytest.approx(1.0 + 100 / 3)  # the walk engine is still accelerating
     assert obs[0] < 250.0 and obs[1] == 0.0 and obs[2] == 0.0
     assert r == pytest.approx([100.0 / 90.0, 2.0, 3.0])  # r_x from the requested 100, not 34.3
     assert not terminated and not truncated and info["termination"] == "running"
@@ -366,6 +402,24 @@ def test_termination_precedence_goal_over_time_limit(make_simulator):
     sim.steps = 6000
     _, _, terminated, truncated, info = sim.step((100.0, 0.0, 0.0))
     assert info["termination"] == "goal" and terminated and not truncated
+
+
+@pytest.mark.parametrize("ball_line_goal, seen, reason", [
+    (False, 1.0, m.RUNNING), (True, 1.0, m.RUNNING), (True, 1.01, m.GOAL), (False, 1.01, m.RUNNING)])
+def test_ball_line_goal_uses_the_observed_ball_x(make_simulator, ball_line_goal, seen, reason):
+    # the robot is short of the line; the ball at 5990 mm is past it only as seen (5990 * 1.01)
+    sim = make_simulator(noise=0.0, ball_line_goal=ball_line_goal)
+    w = world(x=5700.0, ball=(5990.0, 0.0))
+    g = np.zeros(5)
+    m.geometry(w, sim.p, g)
+    assert m.termination(w, g, sim.p, 1, seen) == reason
+
+
+def test_ball_line_goal_ends_an_episode_when_the_ball_crosses_first(make_simulator):
+    for flag, reason in ((True, "goal"), (False, "running")):
+        sim = start(make_simulator(noise=0.0, ball_line_goal=flag), X=5600.0, VX=100.0, BX=6100.0)
+        _, _, terminated, _, info = sim.step((100.0, 0.0, 0.0))
+        assert info["termination"] == reason and terminated == flag
 
 
 def test_termination_codes_match_the_interface_names():

@@ -168,7 +168,7 @@ def test_termination_reasons_match_the_kinematic_model(reason, robot, ball):
     sim.place(robot=robot, speeds=(60.0, 0.0, 0.0), ball=ball)
     obs, r, terminated, truncated, info = sim.step(np.array([60.0, 0.0, 0.0]))
     assert (info["termination"], terminated, truncated) == (reason, True, False)
-    code = model.termination(sim.world, sim.geo, sim.p, sim.steps)
+    code = model.termination(sim.world, sim.geo, sim.p, sim.steps, 1.0)
     assert TERMINATIONS[code] == reason
 
 

@@ -62,7 +62,7 @@ COMPOSE_TIME = [  # refused by Hydra's structured configs before our code runs
     ("learner.alpah=0.1", "learner.alpah=0.1: expected a key of DecentralizedConfig", "did you mean alpha?"),
     ("learner.alpha=abc", "learner.alpha='abc': expected a number", ""),
     ("learner.episodes=2.5", "learner.episodes=2.5: expected an integer", ""),
-    ("simulator.dmax=5", "simulator.dmax=5: expected a list", ""),
+    ("simulator.dmax_fraction=5", "simulator.dmax_fraction=5: expected a list", ""),
     ("transfer=nosuch", "transfer='nosuch': expected one of cosh, nash, none", ""),
     ("learner=[1", "learner=[1: expected an override key=value", ""),
 ]
@@ -144,7 +144,7 @@ def test_a_node_must_name_a_registered_plugin():
     ("learner.alpha=nan", "learner.alpha=nan: expected a number in (0, 1]"),
     ("learner.features=tiles", "learner.features='tiles': expected one of onehot, rbf"),
     ("simulator.goal_x=inf", "simulator.goal_x=inf: expected a finite number"),
-    ("simulator.dmax=[1,2]", "simulator.dmax=[1, 2]: expected a list of 3 values"),
+    ("simulator.dmax_fraction=[1,2]", "simulator.dmax_fraction=[1, 2]: expected a list of 3 values"),
     ("simulator.vmax=[100,40,-50]", "simulator.vmax=[100, 40, -50]: expected each vmax > vmin"),
     ("simulator.name=nosuch", "simulator.name='nosuch': expected a registered simulator (one of "),
     ("+simulator._target_=os.system", "simulator._target_='os.system': expected no _target_"),

@@ -19,6 +19,7 @@ learner:
   reset_traces: true          # textbook SARSA(lambda): traces cleared each episode
   bootstrap_terminal: false   # textbook: no bootstrap from a terminal state
 simulator:
-  vmin: [1.0, -50.0, -45.0]   # walk-engine limits scaled to the paper's action ranges
+  vmin: [1.0, -50.0, -45.0]   # walk-engine limits scaled to the paper's action ranges (dmax = vmax * dmax_fraction)
   vmax: [150.0, 50.0, 45.0]
   vx_reward_ref: 135.0        # Vx' = 0.9 vx_max
+  rx_penalty: sum             # the text's per-term penalty (the original computes a least-squares one)

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dribble.config import PluginConfig, field, length, nonneg, positive
+from dribble.config import PluginConfig, field, length, nonneg, one_of, positive
 from dribble.interfaces import TERMINATIONS, Simulator
 from dribble.registry import register
 
@@ -20,7 +20,8 @@ class WorldConfig(PluginConfig):
     noise: float = field(0.05, check=nonneg, doc="NOISE: 0.05 learning from scratch, 0.1 with transfer, 0.15 tests")
     dt: float = field(0.2, check=positive, doc="decision period Ts (s)")
     report_speedup: float = field(1.5, check=positive, doc="t_DP = steps * dt / report_speedup")
-    dmax: list = field(factory=lambda: [33.3, 13.3, 20.0], check=length(3, nonneg), doc="walk-engine rate limit per step")
+    dmax_fraction: list = field(factory=lambda: [1 / 3, 1 / 3, 1 / 2], check=length(3, nonneg),
+                                doc="walk-engine rate limit per step, as a fraction of vmax (dmax = vmax * this)")
     actuation_gain: float = field(0.3, check=nonneg, doc="v *= clip(1 + gain * n, 1 - s, 1 + s)")
     actuation_spread: list = field(factory=lambda: [0.15, 0.05, 0.03], check=length(3, nonneg), doc="s = NOISE * spread")
     vmin: list = field(factory=lambda: [1.0, -40.0, -40.0], check=length(3), doc="walk-engine lower speed limits")
@@ -38,6 +39,15 @@ class WorldConfig(PluginConfig):
     phi_th: float = field(15.0, check=positive)
     vx_reward_ref: float = field(90.0, check=positive, doc="Vx' = 0.9 vx_max")
     align_th: float = field(4.5, check=positive, doc="r_y, r_theta thresholds (0.3 * 15)")
+    rx_penalty: str = field("lsq", check=one_of("lsq", "sum"),
+                            doc="r_x's penalty: lsq, the original's (v.th)/(th.th); sum, the paper's per-term sum")
+    ball_line_goal: bool = field(False, doc="also a goal when the observed ball x passes goal_x (the original "
+                                            "up to its CoSh runs: NASh, CoSh, RL-FLC)")
+
+    @property
+    def dmax(self) -> list[float]:
+        """The rate limit per step, vmax * dmax_fraction: (100/3, 40/3, 20) in the original profile."""
+        return [hi * f for hi, f in zip(self.vmax, self.dmax_fraction)]
 
     def check(self, prefix: str) -> None:
         from dribble.config import ConfigError
@@ -126,6 +136,8 @@ def params(cfg: KinematicConfig) -> np.ndarray:
         "field_half_width": cfg.field_half_width, "lost_gamma": cfg.lost_gamma, "lost_phi": cfg.lost_phi,
         "time_limit": cfg.time_limit, "noise": cfg.noise, "rho_th": cfg.rho_th, "gamma_th": cfg.gamma_th,
         "phi_th": cfg.phi_th, "vx_reward_ref": cfg.vx_reward_ref, "align_th": cfg.align_th,
+        "rx_penalty": model.RX_LSQ if cfg.rx_penalty == "lsq" else model.RX_SUM,
+        "ball_line_goal": float(cfg.ball_line_goal),
     }
     for i, axis in enumerate(("x", "y", "th")):
         values[f"dmax_{axis}"] = cfg.dmax[i]

@@ -26,15 +26,16 @@ PARAMS = (
     "kick_gain", "kick_noise", "kick_dir_sd", "kick_sd_base", "kick_sd_noise", "kick_clip",
     "perception_noise", "ball_start", "target_x", "target_y", "goal_x", "field_half_width",
     "lost_gamma", "lost_phi", "time_limit", "noise", "rho_th", "gamma_th", "phi_th",
-    "vx_reward_ref", "align_th",
+    "vx_reward_ref", "align_th", "rx_penalty", "ball_line_goal",
 )
 (P_DT, P_FR, P_DMAX, _, _, P_ACT, P_SPREAD, _, _, P_VMIN, _, _, P_VMAX, _, _, P_PUSH_R,
  P_KICK_GAIN, P_KICK_NOISE, P_KICK_DIR, P_KSD_BASE, P_KSD_NOISE, P_KCLIP, P_PERC, P_BALL0,
  P_TX, P_TY, P_GOAL_X, P_FIELD_Y, P_LOST_G, P_LOST_P, P_TMAX, P_NOISE, P_RHO_TH, P_GAMMA_TH,
- P_PHI_TH, P_VX_REF, P_ALIGN_TH) = range(len(PARAMS))
+ P_PHI_TH, P_VX_REF, P_ALIGN_TH, P_RX_PENALTY, P_BALL_LINE) = range(len(PARAMS))
 N_PARAMS = len(PARAMS)
 
 RUNNING, GOAL, BALL_LOST, LEFT_FIELD, TIME_LIMIT = range(5)
+RX_SUM, RX_LSQ = 0.0, 1.0  # the vx penalty's two forms (``P_RX_PENALTY``, see ``reward_x``)
 
 
 @register_jitable
@@ -137,12 +138,16 @@ def world_step(w, vreq, p, rng, g):
 
 @register_jitable
 def observe(g, p, rng, obs):
-    """MODEL.md step 6: one multiplicative perception error for the whole (rho, gamma, phi)."""
+    """MODEL.md step 6: one multiplicative perception error for the whole (rho, gamma, phi).
+
+    Returns the factor 1 + u, which the original also applies to the ball's x position
+    (the ball-line termination, ``termination``)."""
     a = p[P_PERC] * p[P_NOISE]
     u = -a + 2.0 * a * rng.random()
     obs[0] = g[RHO] * (1.0 + u)
     obs[1] = g[GAMMA] * (1.0 + u)
     obs[2] = g[PHI] * (1.0 + u)
+    return 1.0 + u
 
 
 @register_jitable
@@ -159,16 +164,28 @@ def reset_world(w, p, rng, g, obs):
 
 @register_jitable
 def reward_x(rho, gamma, phi, vx, p):
+    """r_x of MODEL.md, Rewards: vx / Vx' when the ball is controlled at speed, else -[(1 - vx / Vx') + P].
+
+    P takes the thresholded terms v = (rho, |gamma|, |phi|), each kept only past its threshold
+    th = (rho_th, gamma_th, phi_th), in one of two forms (``P_RX_PENALTY``):
+    RX_LSQ, the original's MATLAB line ``sum(thres .* v .*1/th_max)``, which parses as the row-vector
+    mrdivide (v * 1) / th, the least-squares scalar (v . th) / (th . th); RX_SUM, the paper's
+    text, the per-term sum v0 / th0 + v1 / th1 + v2 / th2.
+    """
     ref = p[P_VX_REF]
-    if rho <= p[P_RHO_TH] and abs(gamma) <= p[P_GAMMA_TH] and abs(phi) <= p[P_PHI_TH] and vx >= ref:
+    t0, t1, t2 = p[P_RHO_TH], p[P_GAMMA_TH], p[P_PHI_TH]
+    v0 = rho if rho > t0 else 0.0
+    v1 = abs(gamma) if abs(gamma) > t1 else 0.0
+    v2 = abs(phi) if abs(phi) > t2 else 0.0
+    if v0 == 0.0 and v1 == 0.0 and v2 == 0.0 and vx >= ref:
         return vx / ref
     r = 1.0 - vx / ref
-    if rho > p[P_RHO_TH]:
-        r += rho / p[P_RHO_TH]
-    if abs(gamma) > p[P_GAMMA_TH]:
-        r += abs(gamma) / p[P_GAMMA_TH]
-    if abs(phi) > p[P_PHI_TH]:
-        r += abs(phi) / p[P_PHI_TH]
+    if p[P_RX_PENALTY] == RX_LSQ:
+        r += (v0 * t0 + v1 * t1 + v2 * t2) / (t0 * t0 + t1 * t1 + t2 * t2)
+    else:  # term by term (adding a zero term is exact)
+        r += v0 / t0
+        r += v1 / t1
+        r += v2 / t2
     return -r
 
 
@@ -203,9 +220,13 @@ def is_fault(g, p):
 
 
 @register_jitable
-def termination(w, g, p, steps):
-    """Termination code after ``steps`` decisions: goal, ball lost, left field, time limit, or 0."""
-    if w[X] > p[P_GOAL_X]:
+def termination(w, g, p, steps, seen):
+    """Termination code after ``steps`` decisions: goal, ball lost, left field, time limit, or 0.
+
+    ``seen`` is the perception factor of this step (``observe``): with ``P_BALL_LINE`` set, the
+    observed ball x (true x times ``seen``) passing the goal line is a goal too, as in the
+    original's reward function up to the CoSh runs (MODEL.md, Simulator, step 7)."""
+    if w[X] > p[P_GOAL_X] or (p[P_BALL_LINE] > 0.0 and w[BX] * seen > p[P_GOAL_X]):
         return GOAL
     if abs(g[GAMMA]) > p[P_LOST_G] or abs(g[PHI]) > p[P_LOST_P]:
         return BALL_LOST
@@ -221,6 +242,6 @@ def decision(w, vreq, p, rng, g, obs, r, steps):
     """One decision period as an episode sees it: the world advances under ``vreq``, the agents
     observe and are rewarded; returns (termination code after ``steps`` decisions, fault state)."""
     world_step(w, vreq, p, rng, g)
-    observe(g, p, rng, obs)
+    seen = observe(g, p, rng, obs)
     rewards(obs, vreq, p, r)
-    return termination(w, g, p, steps), is_fault(g, p)
+    return termination(w, g, p, steps, seen), is_fault(g, p)

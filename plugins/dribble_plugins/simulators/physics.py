@@ -214,10 +214,10 @@ class PhysicsSimulator(kinematic.WorldSimulator):
         self.steps += 1
         model.walk_engine(self.world, vreq, self.p, self.np_random)
         self._advance()
-        model.observe(self.geo, self.p, self.np_random, self.obs)
+        seen = model.observe(self.geo, self.p, self.np_random, self.obs)
         r = self.rewards_out
         model.rewards(self.obs, vreq, self.p, r)
-        code = model.termination(self.world, self.geo, self.p, self.steps)
+        code = model.termination(self.world, self.geo, self.p, self.steps, seen)
         info = {
             "fault": bool(model.is_fault(self.geo, self.p)),
             "termination": TERMINATIONS[code],
