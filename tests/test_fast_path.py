@@ -61,6 +61,11 @@ CASES = {
     "nash_softmax_eps_greedy": (NASH + ["transfer.source_branch=softmax", "transfer.own_branch=eps_greedy"], 40),
     "cosh_fast_source": (["transfer=cosh", "source=fast", "simulator.noise=0.1"], 30),
     "rl_flc": (["learner=rl_flc"], 20),
+    "rl_flc_rho_lookup": (["learner=rl_flc", "learner.test_lookup=rho"], 20),
+    "cosh_own_gaussian": (["transfer=cosh", "q_init=pessimistic", "simulator.noise=0.1", "transfer.own_branch=gaussian"],
+                          40),
+    "nash_ball_line": (NASH + ["simulator.ball_line_goal=true"], 40),
+    "dl_sum_penalty": (["simulator.rx_penalty=sum"], 40),
     "source_only": (["learner=source_only", "source=slow", "simulator.noise=0.1"], 40),
     "paper_rbf": (["profile=paper", "transfer=nash", "q_init=optimistic", "simulator.noise=0.1"], 25),
 }

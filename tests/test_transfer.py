@@ -112,6 +112,21 @@ def test_cosh_mixes_source_and_eps_greedy_with_probability_beta():
     assert_frequencies(frequencies(acts), expected, DRAWS)
 
 
+@pytest.mark.parametrize("beta", [0.3, 0.6])
+def test_cosh_gaussian_own_branch_spreads_the_greedy_action_by_beta(beta):
+    # the original's CoSh before 9616eb8: the own branch is NASh's, clip(round(greedy + beta N(0, 1)))
+    greedy_at, src = 3, 12
+    acts = draw(transfer("cosh", own_branch="gaussian"), q_peaked_at(greedy_at), src, 0.9, beta, seed=3)
+    expected = (1.0 - beta) * rounded_normal(greedy_at, beta)
+    expected[src] += beta
+    assert_frequencies(frequencies(acts), expected, DRAWS)
+
+
+def test_cosh_own_branch_is_eps_greedy_by_default():
+    assert transfer("cosh").cfg.own_branch == "eps_greedy"
+    assert transfer("cosh").kernel_spec()[3] == sel.EPS_GREEDY
+
+
 # -- NASh, source branch --------------------------------------------------------------------
 # The own branch is eps-greedy with eps = 0 on a Q row peaked at index 0, so it always returns 0;
 # the source (index 8) is far enough from both edges that its branch (almost) never reaches them.
@@ -191,8 +206,8 @@ def test_nash_eps_greedy_own_branch():
 
 # -- the first action of an episode ---------------------------------------------------------
 
-TRANSFERS = [("none", {}), ("cosh", {}), ("nash", {}), ("nash", {"source_branch": "softmax"}),
-             ("nash", {"own_branch": "eps_greedy"})]
+TRANSFERS = [("none", {}), ("cosh", {}), ("cosh", {"own_branch": "gaussian"}), ("nash", {}),
+             ("nash", {"source_branch": "softmax"}), ("nash", {"own_branch": "eps_greedy"})]
 
 
 @pytest.mark.parametrize("name, fields", TRANSFERS)

@@ -174,7 +174,7 @@ class CompiledTrainer:
         self.lp = np.array([c.alpha, c.gamma, c.lam, c.trace_cutoff,
                             float(c.bootstrap_terminal), float(c.reset_traces)])
         self.drivers = np.array(learner.drivers, dtype=np.int64)
-        self.rho_only = np.array(learner.rho_only, dtype=np.bool_)
+        self.rho_only = {learn: np.array(learner.rho_only_agents(learn), dtype=np.bool_) for learn in (True, False)}
         self.source_spec = learner.source.kernel_spec() if learner._needs_source else np.zeros(5)
 
     @staticmethod
@@ -200,7 +200,7 @@ class CompiledTrainer:
         out = np.zeros((len(eps), N_STATS))
         done = run_episodes(
             S.kernel_spec(), L.fspec, L.W, L.grids, L.n_actions, L.grid_lo, L.grid_hi, L.grid_step,
-            self.drivers, self.rho_only, L._needs_source, L.transfer.kernel_spec(), self.source_spec, self.lp,
+            self.drivers, self.rho_only[learn], L._needs_source, L.transfer.kernel_spec(), self.source_spec, self.lp,
             t.tf, t.ta, t.te, t.tn, t.pos, np.ascontiguousarray(eps, dtype=np.float64),
             np.ascontiguousarray(beta, dtype=np.float64), learn, S.np_random, agent_rng, out)
         return out[: done + (1 if done < len(eps) else 0)]
@@ -235,7 +235,7 @@ class _CompiledAgents:
         L = self.L
         acts, speeds, fidx, fval, fk = buf
         _choose(np.asarray(obs, dtype=np.float64), L.fspec, L.W, L.grids, L.n_actions, L.grid_lo, L.grid_hi,
-                L.grid_step, self.t.drivers, self.t.rho_only, L._needs_source, L.transfer.kernel_spec(),
+                L.grid_step, self.t.drivers, self.t.rho_only[self.learn], L._needs_source, L.transfer.kernel_spec(),
                 self.t.source_spec, self.eps, self.beta, first, self.rng, acts, speeds, fidx, fval, fk, self.q)
         return speeds.copy()
 

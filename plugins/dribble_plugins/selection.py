@@ -2,7 +2,7 @@
 
 ``register_jitable``: plain Python on the reference path, compiled inline on the fast path.
 Transfer spec ``t`` (float64[4]): mode (NONE, COSH, NASH), NASh spread rho in action bins,
-NASh source branch (PERTURB, SOFTMAX), NASh own branch (GAUSSIAN, EPS_GREEDY).
+NASh source branch (PERTURB, SOFTMAX), the own branch of CoSh and NASh (GAUSSIAN, EPS_GREEDY).
 """
 from __future__ import annotations
 
@@ -78,6 +78,6 @@ def select(t, q, n, src, eps, beta, first, rng):
         if int(t[2]) == SOFTMAX:
             return softmax_gaussian(src, sd, n, rng)
         return round_index(src + sd * rng.standard_normal(), n)
-    if mode == NASH and int(t[3]) == GAUSSIAN:
+    if int(t[3]) == GAUSSIAN:  # the own branch explores around the greedy action
         return round_index(greedy(q, n) + beta * rng.standard_normal(), n)
     return eps_greedy(q, n, eps, rng)

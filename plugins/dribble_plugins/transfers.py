@@ -20,7 +20,10 @@ class _SpecTransfer(Transfer):
         self.t = self._spec()
 
     def _spec(self) -> np.ndarray:
-        return np.array([self.mode, 0.0, 0.0, 0.0])
+        return np.array([self.mode, 0.0, 0.0, self._own_branch()])
+
+    def _own_branch(self) -> float:
+        return sel.GAUSSIAN if getattr(self.cfg, "own_branch", "eps_greedy") == "gaussian" else sel.EPS_GREEDY
 
     def kernel_spec(self) -> np.ndarray:
         return self.t
@@ -42,14 +45,20 @@ class NoTransfer(_SpecTransfer):
     mode = sel.NONE
 
 
+OWN_BRANCHES = one_of("eps_greedy", "gaussian")
+
+
 @dataclass
 class CoShConfig(PluginConfig):
     name: str = "cosh"
+    own_branch: str = field("eps_greedy", check=OWN_BRANCHES,
+                            doc="eps_greedy: the original from commit 9616eb8 on (its CoSh runs); "
+                                "gaussian: clip(round(greedy + beta N(0,1))), its code before (58ce140)")
 
 
 @register("transfer", "cosh", CoShConfig)
 class CoSh(_SpecTransfer):
-    """Control Sharing: the source's action with probability beta, else eps-greedy."""
+    """Control Sharing: the source's action with probability beta, else the own branch (eps-greedy)."""
 
     mode = sel.COSH
 
@@ -60,7 +69,7 @@ class NAShConfig(PluginConfig):
     spread: float = field(2.0, check=nonneg, doc="rho: SD of the perturbation is spread * (1 - beta) bins")
     source_branch: str = field("perturb", check=one_of("perturb", "softmax"),
                                doc="perturb: clip(round(src + N(0, sd^2))); softmax: the paper's Gaussian weights")
-    own_branch: str = field("gaussian", check=one_of("gaussian", "eps_greedy"),
+    own_branch: str = field("gaussian", check=OWN_BRANCHES,
                             doc="gaussian: clip(round(greedy + beta N(0,1))) as the original; or eps-greedy")
 
 
@@ -75,5 +84,5 @@ class NASh(_SpecTransfer):
         return np.array([
             self.mode, c.spread,
             sel.PERTURB if c.source_branch == "perturb" else sel.SOFTMAX,
-            sel.GAUSSIAN if c.own_branch == "gaussian" else sel.EPS_GREEDY,
+            self._own_branch(),
         ])

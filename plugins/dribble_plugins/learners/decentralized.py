@@ -136,7 +136,7 @@ class DecentralizedLearner(Learner):
                 feats.append(None)
                 qs.append(None)
                 continue
-            o = np.array([obs[0], 0.0, 0.0]) if self.rho_only[i] else obs
+            o = np.array([obs[0], 0.0, 0.0]) if self.lookup_rho_only[i] else obs
             idx = np.zeros(self.k_max, dtype=np.int64)
             val = np.zeros(self.k_max)
             k = feat.features(self.fspec, o, idx, val)
@@ -151,6 +151,11 @@ class DecentralizedLearner(Learner):
         self.first = False
         return acts, speeds, feats, qs
 
+    def rho_only_agents(self, learn: bool) -> tuple[bool, bool, bool]:
+        """Which agents look their table up at (rho, 0, 0) rather than at the observed state, when
+        learning (``learn``) or in the test protocol."""
+        return self.rho_only
+
     @property
     def _needs_source(self):
         return SOURCE in self.drivers or (RL in self.drivers and self.transfer.uses_source)
@@ -158,6 +163,7 @@ class DecentralizedLearner(Learner):
     # -- the episode -----------------------------------------------------------------------
     def begin_episode(self, obs, eps, beta, learn):
         self.eps, self.beta, self.learn, self.first = eps, beta, learn, True
+        self.lookup_rho_only = self.rho_only_agents(learn)
         if learn and self.cfg.reset_traces:
             self.E[:] = 0.0
         self.acts, speeds, self.feats, _ = self._choose(obs)
@@ -201,14 +207,25 @@ class DecentralizedLearner(Learner):
 @dataclass
 class RLFLCConfig(DecentralizedConfig):
     name: str = "rl_flc"
+    test_lookup: str = field("full", check=one_of("full", "rho"),
+                             doc="the test protocol looks the vx table up at the full observed state (full, as "
+                                 "the original's test of Table 2) or at (rho, 0, 0) as it was learned (rho)")
 
 
 @register("learner", "rl_flc", RLFLCConfig)
 class RLFLCLearner(DecentralizedLearner):
-    """RL-FLC: vx learned on rho alone (gamma, phi held at 0), vy/vtheta by the alignment controller."""
+    """RL-FLC: vx learned on rho alone (gamma, phi held at 0), vy/vtheta by the alignment controller.
+
+    The original's test indexed the 1-D table with the real gamma and phi (``test_lookup=full``): off
+    the centre cells its rows are still Q's initial values, whose greedy choice is vx = 0."""
 
     drivers = (RL, ALIGN, ALIGN)
     rho_only = (True, False, False)
+
+    def rho_only_agents(self, learn: bool) -> tuple[bool, bool, bool]:
+        if learn or self.cfg.test_lookup == "rho":
+            return self.rho_only
+        return (False, False, False)
 
 
 @dataclass
