@@ -5,6 +5,8 @@ termination code, and the agent (1-3) whose update went non-finite (0 when none)
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pandas as pd
 
@@ -38,21 +40,30 @@ def episode_measures(stats: np.ndarray, dt: float, report_speedup: float, t_dp_m
     })
 
 
-def best_run_score(train: pd.DataFrame, episodes: int, window_start: float = 0.7) -> float:
-    """Sum of the three agents' mean rewards over episodes >= 0.7 K (the paper's best-run rule)."""
-    late = train[train["episode"] >= window_start * episodes]
+FINAL_WINDOW_START = 0.7
+
+
+def final_window(episodes: int, start: float = FINAL_WINDOW_START) -> tuple[int, int]:
+    """First and last episode of a run's final window: ceil(0.7 K) .. K, the original's own
+    indexing (1400..2000, 601 episodes, for K = 2000; MODEL.md, Measures)."""
+    return math.ceil(start * episodes), int(episodes)
+
+
+def best_run_score(train: pd.DataFrame, episodes: int, window_start: float = FINAL_WINDOW_START) -> float:
+    """Sum of the three agents' mean rewards over the final window (the paper's best-run rule)."""
+    late = train[train["episode"] >= final_window(episodes, window_start)[0]]
     return float(late[["reward_x", "reward_y", "reward_theta"]].mean().sum())
 
 
 def learning_summary(train: pd.DataFrame, episodes: int, early_fraction: float = 0.05,
-                     window_start: float = 0.7) -> dict[str, dict[str, float]]:
-    """Has the learner learned? The first 5 % of the K episodes (1-100 of 2000) against the paper's
-    final window (episodes > 0.7 K, 1401-2000), pooled over runs: mean t_DP, mean %t_FS, the
+                     window_start: float = FINAL_WINDOW_START) -> dict[str, dict[str, float]]:
+    """Has the learner learned? The first 5 % of the K episodes (1-100 of 2000) against the final
+    window (:func:`final_window`, 1400-2000), pooled over runs: mean t_DP, mean %t_FS, the
     fraction of episodes that reached the goal, and the spread of that fraction between runs."""
     early_end = max(1, round(early_fraction * episodes))
     out = {}
     for name, rows in (("early", train[train["episode"] <= early_end]),
-                       ("late", train[train["episode"] > window_start * episodes])):
+                       ("late", train[train["episode"] >= final_window(episodes, window_start)[0]])):
         goal = rows["termination"] == "goal"
         per_run = goal.groupby(rows["run"]).mean() if "run" in rows else goal.mean()
         out[name] = {"first": int(rows["episode"].min()), "last": int(rows["episode"].max()),

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-FINAL_WINDOW_START = 0.7  # a run's final value is its mean over episodes >= 0.7 K (MODEL.md, Measures)
+from .measures import FINAL_WINDOW_START, final_window  # a run's final value: its mean over ceil(0.7 K)..K
 
 
 def mean_curve(train: pd.DataFrame, column: str, smooth: int = 1) -> pd.Series:
@@ -21,17 +21,19 @@ def mean_curve(train: pd.DataFrame, column: str, smooth: int = 1) -> pd.Series:
     return curve.rolling(window).mean().dropna()
 
 
+def _final_rows(train: pd.DataFrame, start: float) -> pd.DataFrame:
+    return train[train["episode"] >= final_window(int(train["episode"].max()), start)[0]]
+
+
 def final_value(train: pd.DataFrame, column: str, start: float = FINAL_WINDOW_START) -> float:
-    """Mean over runs of each run's mean over its episodes >= start * K."""
-    k = train["episode"].max()
-    late = train[train["episode"] >= start * k]
+    """Mean over runs of each run's mean over its final window (episodes ceil(start * K)..K)."""
+    late = _final_rows(train, start)
     return float(late.groupby("run")[column].mean().mean())
 
 
 def final_spread(train: pd.DataFrame, column: str, start: float = FINAL_WINDOW_START) -> float:
     """SD over runs of each run's final value (0 for a single run)."""
-    k = train["episode"].max()
-    late = train[train["episode"] >= start * k]
+    late = _final_rows(train, start)
     per_run = late.groupby("run")[column].mean()
     return float(per_run.std(ddof=1)) if len(per_run) > 1 else 0.0
 
@@ -40,8 +42,7 @@ def difference_in_se(a: pd.DataFrame, b: pd.DataFrame, column: str, start: float
     """(final value of a - final value of b) in standard errors of that difference (Welch),
     from the per-run final values; NaN when either has fewer than two runs."""
     def per_run(df):
-        late = df[df["episode"] >= start * df["episode"].max()]
-        return late.groupby("run")[column].mean()
+        return _final_rows(df, start).groupby("run")[column].mean()
 
     ra, rb = per_run(a), per_run(b)
     if len(ra) < 2 or len(rb) < 2:

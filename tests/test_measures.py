@@ -32,17 +32,25 @@ def _train(goals_by_run: dict[int, list[bool]], pct: float = 10.0) -> pd.DataFra
 
 
 def test_learning_summary_windows_and_goal_share():
-    # K = 40: early = episodes 1-2 (5 %), late = episodes 29-40 (> 0.7 K)
-    run0 = [False] * 28 + [True] * 12          # every late episode at the goal
-    run1 = [False] * 28 + [True] * 3 + [False] * 9  # a quarter of them
+    # K = 40: early = episodes 1-2 (5 %), late = episodes ceil(0.7 K) = 28 .. 40, the window of the scores
+    run0 = [False] * 27 + [True] * 13          # every late episode at the goal
+    run1 = [False] * 27 + [True] * 3 + [False] * 10  # 3 of its 13
     s = learning_summary(_train({0: run0, 1: run1}), episodes=40)
     assert (s["early"]["first"], s["early"]["last"]) == (1, 2)
-    assert (s["late"]["first"], s["late"]["last"]) == (29, 40)
+    assert (s["late"]["first"], s["late"]["last"]) == (28, 40)
     assert s["early"]["goal"] == 0.0 and s["early"]["pct_t_fs"] == 60.0
-    assert s["late"]["goal"] == pytest.approx(15 / 24)
-    assert (s["late"]["goal_runs_min"], s["late"]["goal_runs_max"]) == (0.25, 1.0)
-    assert s["late"]["pct_t_fs"] == pytest.approx((15 * 10.0 + 9 * 60.0) / 24)
-    assert s["late"]["t_dp"] == pytest.approx((15 * 60.0 + 9 * 3.0) / 24)
+    assert s["late"]["goal"] == pytest.approx(16 / 26)
+    assert (s["late"]["goal_runs_min"], s["late"]["goal_runs_max"]) == (pytest.approx(3 / 13), 1.0)
+    assert s["late"]["pct_t_fs"] == pytest.approx((16 * 10.0 + 10 * 60.0) / 26)
+    assert s["late"]["t_dp"] == pytest.approx((16 * 60.0 + 10 * 3.0) / 26)
+
+
+def test_the_final_window_is_the_originals_ceil_07_k_to_k():
+    from dribble.measures import final_window
+
+    assert final_window(2000) == (1400, 2000)  # 601 episodes, as the original's ceil(0.7 * K):K
+    assert final_window(40) == (28, 40)
+    assert final_window(7) == (5, 7)  # ceil(4.9)
 
 
 def test_best_run_score_uses_the_final_window():
