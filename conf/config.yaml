@@ -33,6 +33,8 @@ evaluate:               # the paper's test protocol for the best run (Table 2)
   beta_offset: 1
   window: [70, 100]     # Table 2: mean and SD over these test episodes
   simulator: null       # test on another simulator (e.g. physics: policies learned on kinematic)
+  table2_row: test      # this method's row of the per-row Table 2: test (this protocol) or learning (the best
+                        # run's final training window, as the paper's CoSh row was made); table2.md shows both
 
 fitness:
   t_dp_max: 100.0       # t_DP,max of the paper's eq. (1), seconds

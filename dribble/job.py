@@ -30,6 +30,7 @@ from .runner import Plugins, Progress, build, choose_engine, plugin_config, run_
 
 log = logging.getLogger("dribble")
 PLUGIN_KINDS = ("simulator", "learner", "q_init", "transfer", "source")
+TABLE2_ROWS = ("test", "learning")  # evaluate.table2_row: how a method's per-row Table 2 row is computed
 
 
 def method_label(cfg: DictConfig) -> str:
@@ -116,7 +117,8 @@ def check_top_level(cfg: DictConfig) -> None:
             None if v[0] <= v[1] <= episodes else f"[first, last] with 1 <= first <= last <= {episodes}")
 
     checks = [("runs", positive_int), ("chunk", positive_int), ("seed", nonneg_int), ("engine", one_of(*ENGINES)),
-              ("fitness.t_dp_max", positive), ("fitness.smooth", positive_int), ("fitness.thresholds", finite_list)]
+              ("fitness.t_dp_max", positive), ("fitness.smooth", positive_int), ("fitness.thresholds", finite_list),
+              ("evaluate.table2_row", one_of(*TABLE2_ROWS))]
     if value("evaluate.enabled"):
         checks += [("evaluate.episodes", positive_int), ("evaluate.noise", nonneg), ("evaluate.beta_kappa", nonneg),
                    ("evaluate.window", window)]
@@ -141,7 +143,8 @@ class Job:
         c = self.cfg
         return {"method": self.method, "experiment": c.experiment_name, "profile": c.profile_name,
                 "simulator": c.simulator.name, "learner": c.learner.name, "q_init": c.q_init.name,
-                "transfer": c.transfer.name, "source": c.source.name, "seed": int(c.seed)}
+                "transfer": c.transfer.name, "source": c.source.name, "seed": int(c.seed),
+                "table2_row": c.evaluate.table2_row}
 
     def table(self, stats: np.ndarray, run: int, phase: str, noise: float, sim=None) -> pd.DataFrame:
         sim = sim or self.plugins.simulator

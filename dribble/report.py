@@ -8,8 +8,9 @@ Files written into the sweep folder:
 - ``fig2_dl``, ``fig3_transfer``, ``fig4_sources``, ``fig5_best`` (PNG and PDF), and
   ``learning_curve.png`` with every training curve when some configuration is in none of them
   (another learner, another simulator);
-- ``table2.csv`` (method, t_dp_s, t_dp_sd, pct_t_fs, pct_t_fs_sd) and ``table2.md`` (ours beside
-  the paper's, with the difference);
+- ``table2.csv`` (method, t_dp_s, t_dp_sd, pct_t_fs, pct_t_fs_sd, protocol: every row by the test
+  protocol), ``table2_per_row.csv`` (each row as the paper's was made, ``evaluate.table2_row``) and
+  ``table2.md`` (both, ours beside the paper's, with the difference);
 - ``summary.md``: final training values, time to threshold and its ratios, and the claims of
   the paper's section 6 checked against our numbers.
 """
@@ -84,6 +85,7 @@ class Configuration:
     profile: str
     train: pd.DataFrame = field(repr=False)
     test: pd.DataFrame = field(repr=False)
+    table2_row: str = "test"  # evaluate.table2_row: how the per-row Table 2 computes this method's row
 
     @property
     def family(self) -> str:
@@ -130,7 +132,7 @@ def configurations(episodes: pd.DataFrame) -> dict[str, Configuration]:
         rows = df[df["job"] == row["job"]]
         out[labels[i]] = Configuration(labels[i], str(row["learner"]), str(row["transfer"]), str(row["q_init"]),
                                        str(row["source"]), str(row["profile"]), rows[rows["phase"] == "train"],
-                                       rows[rows["phase"] == "test"])
+                                       rows[rows["phase"] == "test"], str(row.get("table2_row", "test")))
     return out
 
 
@@ -152,31 +154,76 @@ def best_of(configs: dict[str, Configuration], family: str) -> Configuration | N
 
 
 # -- Table 2 -----------------------------------------------------------------------------------
-def table2(configs: dict[str, Configuration], window: tuple[int, int]) -> pd.DataFrame:
-    """Mean and SD (ddof = 1) of t_DP and %t_FS over test episodes window[0]..window[1]
-    (inclusive) of each configuration's tested best run, in the paper's row order."""
+def _test_row(c: Configuration, window: tuple[int, int]) -> dict | None:
+    """The test protocol's row: mean and SD (ddof = 1) over test episodes window[0]..window[1]."""
     lo, hi = window
+    test = c.test[(c.test["episode"] >= lo) & (c.test["episode"] <= hi)]
+    if test.empty:
+        return None
+    return {"method": c.label, "t_dp_s": test["t_dp"].mean(), "t_dp_sd": test["t_dp"].std(ddof=1),
+            "pct_t_fs": test["pct_t_fs"].mean(), "pct_t_fs_sd": test["pct_t_fs"].std(ddof=1),
+            "protocol": f"test {lo}..{hi}"}
+
+
+def _learning_row(c: Configuration) -> dict | None:
+    """The row as the paper's CoSh row was made from its learning run: the best run's mean over its
+    final training window, each SD the mean over runs of each run's SD (ddof = 1) in that window."""
+    if c.train.empty:
+        return None
+    first, last = th.final_window(c.episodes)
+    late = c.train[c.train["episode"] >= first]
+    per_run = late.groupby("run")[["reward_x", "reward_y", "reward_theta"]].mean().sum(axis=1)
+    best = late[late["run"] == per_run.idxmax()]  # the paper's best-run rule, ties to the lowest run
+    sd = late.groupby("run")[["t_dp", "pct_t_fs"]].std(ddof=1).mean()
+    return {"method": c.label, "t_dp_s": best["t_dp"].mean(), "t_dp_sd": sd["t_dp"],
+            "pct_t_fs": best["pct_t_fs"].mean(), "pct_t_fs_sd": sd["pct_t_fs"],
+            "protocol": f"learning {first}..{last}"}
+
+
+def table2(configs: dict[str, Configuration], window: tuple[int, int], per_row: bool = False) -> pd.DataFrame:
+    """Table 2 in the paper's row order, with the protocol of each row.
+
+    Uniform (default): every tested configuration by the test protocol, mean and SD over test episodes
+    window[0]..window[1] (inclusive) of its best run. ``per_row``: each row as its method declares
+    (``evaluate.table2_row``): the test protocol, or the learning run's final window (:func:`_learning_row`).
+    """
     rows = []
     for c in configs.values():
-        test = c.test[(c.test["episode"] >= lo) & (c.test["episode"] <= hi)]
-        if test.empty:
+        if not len(c.test):
             continue
-        rows.append({"method": c.label, "t_dp_s": test["t_dp"].mean(), "t_dp_sd": test["t_dp"].std(ddof=1),
-                     "pct_t_fs": test["pct_t_fs"].mean(), "pct_t_fs_sd": test["pct_t_fs"].std(ddof=1)})
-    df = pd.DataFrame(rows, columns=list(reference.TABLE2_COLUMNS))
+        row = _learning_row(c) if per_row and c.table2_row == "learning" else _test_row(c, window)
+        if row is not None:
+            rows.append(row)
+    df = pd.DataFrame(rows, columns=[*reference.TABLE2_COLUMNS, "protocol"])
     rank = {m: i for i, m in enumerate(TABLE2_ORDER)}
     order = sorted(range(len(df)), key=lambda i: (rank.get(df["method"].iat[i], len(rank)), i))
     return df.iloc[order].reset_index(drop=True)
 
 
-def table2_markdown(ours: pd.DataFrame, paper: pd.DataFrame, window: tuple[int, int]) -> str:
-    """Ours beside the paper's, with the difference (ours - paper)."""
+def table2_markdown(ours: pd.DataFrame, paper: pd.DataFrame, window: tuple[int, int],
+                    uniform: pd.DataFrame | None = None) -> str:
+    """Ours beside the paper's, with the difference (ours - paper): the per-row table ``ours`` and,
+    when given, the uniform one."""
+    lines = [f"# Table 2: performance indices of each best run", ""]
+    if uniform is None:
+        return "\n".join(lines + _table2_lines(ours, paper)) + "\n"
+    lines += ["## Each row as the paper's was made", "",
+              "The protocol column says how: `test A..B`, the test protocol (100 greedy episodes at NOISE 0.15, mean "
+              "and SD over test episodes A..B); `learning A..B`, the best run's mean over training episodes A..B, "
+              "each SD the mean over runs of each run's SD there (the paper's CoSh row). Set per method by "
+              "`evaluate.table2_row`.", ""]
+    lines += _table2_lines(ours, paper)
+    lines += ["", f"## Every row by the test protocol (test episodes {window[0]}..{window[1]})", ""]
+    lines += _table2_lines(uniform, paper)
+    return "\n".join(lines) + "\n"
+
+
+def _table2_lines(ours: pd.DataFrame, paper: pd.DataFrame) -> list[str]:
     ref = paper.set_index("method")
-    lines = [f"# Table 2: performance indices (test episodes {window[0]}..{window[1]} of each best run)", "",
-             "| Method | t_DP (s) ours | t_DP paper | Δ t_DP | %t_FS ours | %t_FS paper | Δ %t_FS |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| Method | protocol | t_DP (s) ours | t_DP paper | Δ t_DP | %t_FS ours | %t_FS paper | Δ %t_FS |",
+             "|---|---|---|---|---|---|---|---|"]
     for _, r in ours.iterrows():
-        cells = [r["method"], f"{r['t_dp_s']:.2f} ± {r['t_dp_sd']:.2f}"]
+        cells = [r["method"], str(r.get("protocol", "")), f"{r['t_dp_s']:.2f} ± {r['t_dp_sd']:.2f}"]
         p = ref.loc[r["method"]] if r["method"] in ref.index else None
         cells += ([f"{p['t_dp_s']:.2f} ± {p['t_dp_sd']:.2f}", f"{r['t_dp_s'] - p['t_dp_s']:+.2f}"] if p is not None
                   else ["—", "—"])
@@ -184,8 +231,8 @@ def table2_markdown(ours: pd.DataFrame, paper: pd.DataFrame, window: tuple[int, 
         cells += ([f"{p['pct_t_fs']:.2f} ± {p['pct_t_fs_sd']:.2f}", f"{r['pct_t_fs'] - p['pct_t_fs']:+.2f}"]
                   if p is not None else ["—", "—"])
         lines.append("| " + " | ".join(cells) + " |")
-    lines += ["", "Values are mean ± SD over the test episodes; Δ = ours - paper."]
-    return "\n".join(lines) + "\n"
+    lines += ["", "Values are mean ± SD; Δ = ours - paper."]
+    return lines
 
 
 # -- learning curves: final values, time to threshold --------------------------------------------
@@ -542,7 +589,7 @@ def summary_markdown(configs, table, training, claim_list, settings: Settings, d
                     if trained else "") + ".")
     lines.append("")
     if len(training):
-        lines += ["## Training (mean over runs of each run's mean over episodes >= 0.7 K)", "",
+        lines += ["## Training (mean over runs of each run's mean over its final window, episodes ceil(0.7 K)..K)", "",
                   "| Method | t_DP (s) | %t_FS | reward sum | F |", "|---|---|---|---|---|"]
         for _, r in training.iterrows():
             lines.append(f"| {r['method']} | {r['t_dp']:.2f} | {r['pct_t_fs']:.2f} | {r['reward_sum']:.3f} | "
@@ -585,7 +632,9 @@ def summary_markdown(configs, table, training, claim_list, settings: Settings, d
             lines.append("")
     lines += invariance_markdown(configs)
     if len(table):
-        lines += ["## Table 2", "", f"See `table2.md` (test episodes {settings.window[0]}..{settings.window[1]}).", ""]
+        lines += ["## Table 2", "", "See `table2.md`: each row as the paper's was made (`table2_per_row.csv`; the "
+                  "claims below use it) and every row by the test protocol (test episodes "
+                  f"{settings.window[0]}..{settings.window[1]}, `table2.csv`).", ""]
     if claim_list:
         lines += ["## Claims of the paper (section 6)", "",
                   f"Declared tolerances: ratios within a factor {RATIO_FACTOR:g} of the paper's; the DL asymptote "
@@ -610,11 +659,14 @@ def report(episodes: pd.DataFrame, out_dir: Path, settings: Settings | None = No
     configs = configurations(episodes)
     written: dict[str, Path] = draw(configs, out_dir, settings) if figures else {}
 
-    table = table2(configs, settings.window)
+    uniform = table2(configs, settings.window)
+    table = table2(configs, settings.window, per_row=True)  # the paper's table, each row as it was made
     if len(table):
-        atomic_write_text(out_dir / "table2.csv", table.to_csv(index=False, float_format="%.4f"))
-        atomic_write_text(out_dir / "table2.md", table2_markdown(table, reference.table2(), settings.window))
-        written.update(table2=out_dir / "table2.csv", table2_md=out_dir / "table2.md")
+        atomic_write_text(out_dir / "table2.csv", uniform.to_csv(index=False, float_format="%.4f"))
+        atomic_write_text(out_dir / "table2_per_row.csv", table.to_csv(index=False, float_format="%.4f"))
+        atomic_write_text(out_dir / "table2.md", table2_markdown(table, reference.table2(), settings.window, uniform))
+        written.update(table2=out_dir / "table2.csv", table2_per_row=out_dir / "table2_per_row.csv",
+                       table2_md=out_dir / "table2.md")
     elif any(len(c.test) for c in configs.values()):
         log.warning("report: no test episodes inside evaluate.window=%s; Table 2 not written", list(settings.window))
 

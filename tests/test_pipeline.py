@@ -56,7 +56,11 @@ def test_every_job_of_the_sweep_is_collected(sweep):
 @pytest.mark.slow
 def test_table2_is_computed_from_the_test_window(sweep):
     table = pd.read_csv(sweep / "table2.csv")
-    assert list(table.columns) == list(reference.TABLE2_COLUMNS)
+    assert list(table.columns) == [*reference.TABLE2_COLUMNS, "protocol"]
+    assert set(table["protocol"]) == {"test 5..10"}
+    per_row = pd.read_csv(sweep / "table2_per_row.csv").set_index("method")
+    assert per_row.loc["CoSh pessimistic", "protocol"] == "learning 21..30"  # as the paper's CoSh row was made
+    assert (per_row.drop("CoSh pessimistic")["protocol"] == "test 5..10").all()
     assert set(table["method"]) == TABLE2_METHODS == set(reference.table2()["method"])
     episodes = load_table(sweep / "episodes.parquet")
     window = episodes[(episodes["phase"] == "test") & episodes["episode"].between(5, 10)]

@@ -58,7 +58,8 @@ def test_table2_is_mean_and_sd_over_the_inclusive_test_window():
     train = rows("NASh optimistic", 0, runs=1, episodes=5, t_dp=lambda r, e: 1000.0)  # never in Table 2
     configs = report.configurations(pd.concat([train, test]))
     table = report.table2(configs, (70, 100))
-    assert list(table.columns) == ["method", "t_dp_s", "t_dp_sd", "pct_t_fs", "pct_t_fs_sd"]
+    assert list(table.columns) == ["method", "t_dp_s", "t_dp_sd", "pct_t_fs", "pct_t_fs_sd", "protocol"]
+    assert table.iloc[0]["protocol"] == "test 70..100"
     window = np.arange(70, 101)  # 31 episodes, both ends included
     row = table.iloc[0]
     assert row["method"] == "NASh optimistic"
@@ -66,6 +67,28 @@ def test_table2_is_mean_and_sd_over_the_inclusive_test_window():
     assert row["t_dp_sd"] == pytest.approx(window.std(ddof=1))
     assert row["pct_t_fs"] == pytest.approx(2 * window.mean())
     assert row["pct_t_fs_sd"] == pytest.approx(2 * window.std(ddof=1))
+
+
+def test_per_row_table2_takes_a_learning_row_from_the_best_runs_final_window():
+    # K = 10: the final window is episodes ceil(7.0) = 7..10; run 1 has the higher reward sum there
+    train = rows("CoSh pessimistic", 0, runs=2, episodes=10, t_dp=lambda r, e: 40.0 + 10 * r + e,
+                 pct=lambda r, e: 1.0 + r * e)
+    train.loc[train["run"] == 1, "reward_x"] = 1.0
+    test = rows("CoSh pessimistic", 0, phase="test", runs=1, episodes=100, t_dp=lambda r, e: 99.0)
+    df = pd.concat([train, test]).assign(table2_row="learning")
+    configs = report.configurations(df)
+    per_row = report.table2(configs, (70, 100), per_row=True).iloc[0]
+    late = np.arange(7, 11)
+    assert per_row["protocol"] == "learning 7..10"
+    assert per_row["t_dp_s"] == pytest.approx(50.0 + late.mean())  # run 1's mean
+    assert per_row["t_dp_sd"] == pytest.approx(late.std(ddof=1))  # the mean of the two runs' equal SDs
+    assert per_row["pct_t_fs"] == pytest.approx(1.0 + late.mean())
+    assert per_row["pct_t_fs_sd"] == pytest.approx((0.0 + late.std(ddof=1)) / 2)
+    uniform = report.table2(configs, (70, 100)).iloc[0]  # the uniform table still tests every row
+    assert (uniform["t_dp_s"], uniform["protocol"]) == (99.0, "test 70..100")
+    md = report.table2_markdown(report.table2(configs, (70, 100), per_row=True), reference.table2(), (70, 100),
+                                report.table2(configs, (70, 100)))
+    assert "learning 7..10" in md and "test 70..100" in md and "56.50 ± 5.07" in md
 
 
 def test_table2_rows_follow_the_papers_order_and_names():
@@ -227,7 +250,7 @@ def test_threshold_claim_uses_each_methods_pick():
 def test_report_writes_only_what_the_data_supports(tmp_path):
     df = pd.concat([rows("Fast source", 0, phase="test", runs=1), rows("Slow source", 1, phase="test", runs=1)])
     written = report.report(df, tmp_path, report.Settings(window=(1, 10)))
-    assert set(written) == {"table2", "table2_md", "summary"}
+    assert set(written) == {"table2", "table2_per_row", "table2_md", "summary"}
     assert not list(tmp_path.glob("fig*"))
     assert list(pd.read_csv(tmp_path / "table2.csv")["method"]) == ["Slow source", "Fast source"]
 
@@ -255,7 +278,7 @@ def test_a_sweep_of_other_methods_gets_one_learning_curve(tmp_path):
 def test_without_figures_the_tables_are_still_written(tmp_path):
     parts = [rows("DL zeros", 0), rows("DL zeros", 0, phase="test", runs=1)]
     written = report.report(pd.concat(parts), tmp_path, report.Settings(window=(1, 10)), figures=False)
-    assert set(written) == {"table2", "table2_md", "summary"}
+    assert set(written) == {"table2", "table2_per_row", "table2_md", "summary"}
     assert not list(tmp_path.glob("*.png"))
 
 

@@ -8,3 +8,4 @@ defaults:
   - override /source: best
 simulator:
   noise: 0.1
+  ball_line_goal: true  # the CoSh runs' code (9616eb8) also ends an episode when the seen ball passes the goal line

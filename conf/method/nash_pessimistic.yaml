@@ -8,3 +8,4 @@ defaults:
   - override /source: best
 simulator:
   noise: 0.1
+  ball_line_goal: true  # the NASh runs' code (58ce140) also ends an episode when the seen ball passes the goal line
