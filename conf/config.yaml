@@ -33,6 +33,9 @@ evaluate:               # the paper's test protocol for the best run (Table 2)
   beta_offset: 1
   window: [70, 100]     # Table 2: mean and SD over these test episodes
   simulator: null       # test on another simulator (e.g. physics: policies learned on kinematic)
+  policy: null          # a policy file to test instead of training (a job's policies/run_R.npz, or one
+                        # written by dribble-import from the authors' .mat tables): no training, the
+                        # test protocol runs on it as run 0; it must be of the job's learner and layout
 
 fitness:
   t_dp_max: 100.0       # t_DP,max of the paper's eq. (1), seconds

@@ -135,6 +135,12 @@ class Job:
         self.fast = choose_engine(self.plugins, cfg.engine)
         self.method = method_label(cfg)
         self.store = Path(cfg.store) if cfg.store else None
+        self.given = None  # evaluate.policy: tables to test instead of training (arrays, header)
+        if cfg.evaluate.get("policy"):
+            from .importer import load_evaluate_policy
+
+            self.given = load_evaluate_policy(cfg, self.plugins.learner)
+        self.trained_on = self.given[1].get("trained_on", cfg.simulator.name) if self.given else cfg.simulator.name
 
     # -- columns shared by every row, so tables of many jobs concatenate without joins --------
     def meta(self) -> dict[str, Any]:
@@ -146,7 +152,7 @@ class Job:
     def table(self, stats: np.ndarray, run: int, phase: str, noise: float, sim=None) -> pd.DataFrame:
         sim = sim or self.plugins.simulator
         df = episode_measures(stats, sim.dt, sim.report_speedup, self.cfg.fitness.t_dp_max)
-        cols = {**self.meta(), "simulator": sim.plugin_name, "trained_on": self.cfg.simulator.name,
+        cols = {**self.meta(), "simulator": sim.plugin_name, "trained_on": self.trained_on,
                 "run": run, "phase": phase, "noise": noise}
         for k, v in reversed(list(cols.items())):
             df.insert(0, k, v)
@@ -220,7 +226,9 @@ class Job:
         clear_results(self.dir)  # nothing of an earlier, killed or different run may mix with this one
         train_noise = p.simulator.noise
         tables, policies, scores = [], {}, {}
-        if p.learner.trains():
+        if self.given is not None:  # no training: the test protocol runs on the given tables, as run 0
+            policies[0] = self.given[0]
+        elif p.learner.trains():
             for run in range(cfg.runs):
                 p.simulator.noise = train_noise
                 stats = self.train_run(run)

@@ -18,6 +18,9 @@ class EvaluateConfig:
     beta_offset: int = 1
     window: List[int] = field(default_factory=lambda: [70, 100])  # Table 2: mean and SD over these episodes
     simulator: Optional[str] = None  # test on another registered simulator (its defaults), e.g. physics
+    # a policy file (a job's policies/run_R.npz, or one written by dribble-import) tested instead of
+    # training: the job trains nothing and runs the test protocol on it, as run 0; it must fit the learner
+    policy: Optional[str] = None
 
 
 @dataclass
