@@ -22,6 +22,9 @@ class EvaluateConfig:
     # protocol above) or learning (the best run's mean over its final training window, each SD the
     # mean over runs of each run's SD there: the committed file of Table 2's CoSh row).
     table2_row: str = "test"
+    # a policy file (a job's policies/run_R.npz, or one written by dribble-import) tested instead of
+    # training: the job trains nothing and runs the test protocol on it, as run 0; it must fit the learner
+    policy: Optional[str] = None
 
 
 @dataclass
