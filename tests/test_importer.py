@@ -70,21 +70,24 @@ def test_a_value_placed_in_the_mat_is_the_greedy_action_at_that_observation(tmp_
         np.testing.assert_array_equal(arrays["W"][i], q)
 
 
-def test_a_bare_rl_flc_table_drives_vx_on_rho(tmp_path, compose_config):
+@pytest.mark.parametrize("lookup", ["rho", "full"])
+def test_a_bare_rl_flc_table_drives_vx(tmp_path, compose_config, lookup):
     (q,) = tables(n=1)
     for r in range(13):
-        q[original_row(r, 3, 3), r % 17] = 10.0  # the row RL-FLC reads: gamma = phi = 0
+        q[original_row(r, 3, 3), r % 17] = 10.0  # the row RL-FLC learned: gamma = phi = 0
+        q[original_row(r, 5, 0), (r + 1) % 17] = 10.0  # the row of gamma 20, phi -30 (the observation below)
     scipy.io.savemat(tmp_path / "Qx_1D.mat", {"Qx_1D": q})
     assert importer.main([str(tmp_path / "Qx_1D.mat"), "-o", str(tmp_path / "p.npz"), "--learner", "rl_flc"]) == 0
     arrays, meta = load_policy(tmp_path / "p.npz")
     assert meta["imported"]["variables"] == {"vx": "Qx_1D"} and meta["config"]["learner"]["name"] == "rl_flc"
     np.testing.assert_array_equal(arrays["W"][1:], 0.0)
-    learner = build(compose_config("method=rl_flc")).learner
+    learner = build(compose_config("method=rl_flc", f"learner.test_lookup={lookup}")).learner
     learner.begin_run(np.random.default_rng(0))
     learner.load_policy(arrays)
     for r in range(13):
-        speeds = learner.begin_episode(np.array([RHO[r] - 10.0, 20.0, -25.0]), 0.0, 0.0, False)
-        assert speeds[0] == SPEEDS["vx"][r % 17]
+        speeds = learner.begin_episode(np.array([RHO[r] - 10.0, 20.0, -28.0]), 0.0, 0.0, False)
+        # rho: the table at (rho, 0, 0); full (the original's test): at the observed cells
+        assert speeds[0] == SPEEDS["vx"][(r if lookup == "rho" else r + 1) % 17]
 
 
 def test_an_imported_policy_is_tested_by_a_job(tmp_path, compose_config, capsys):
