@@ -56,7 +56,10 @@ class DecentralizedConfig(PluginConfig):
     eps_kappa: float = field(23.965858, check=nonneg, doc="eps_k = exp(-(k - eps_offset) kappa / K); 8 ln 20")
     eps_offset: int = field(1, check=lambda v: None if v in (0, 1) else "0 or 1",
                             doc="1: the original's (k - 1); 0: the paper's k")
-    trace_cutoff: float = field(1e-4, check=nonneg, doc="traces below this are dropped (both paths)")
+    # The original keeps every trace (dense, never dropped). Below 1e-10 what a trace can still add,
+    # 1e-10 * alpha * |delta| / (1 - gamma * lambda) at most, changes nothing measurable (1e-13 gives the
+    # same curves); the earlier 1e-4 did: DL's late %t_FS 21.8 against 16.7 on 100 runs (README).
+    trace_cutoff: float = field(1e-10, check=nonneg, doc="traces below this are dropped (both paths)")
     reset_traces: bool = field(False, doc="clear traces at each episode start (textbook); the original keeps them")
     bootstrap_terminal: bool = field(True, doc="bootstrap on the terminal state, as the original; false: textbook")
     features: str = field("onehot", check=one_of("onehot", "rbf"))
