@@ -311,9 +311,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"read {', '.join(f'{a}={v}' for a, v in imp['variables'].items())} from {args.mat} "
           f"(sha256 {imp['sha256'][:16]}...)")
     print(greedy_summary(arrays, imp["learner"]))
+    # RL-FLC has one method, the paper's baseline as it ran (its test's lookup and ball-line goal)
+    selects = ("method=" + args.method if args.method
+               else "method=rl_flc" if imp["learner"] == "rl_flc" else "learner=" + imp["learner"])
     print(f"wrote {out} ({header['method']}); test it with:\n"
-          f"  dribble {'method=' + args.method if args.method else 'learner=' + imp['learner']} "
-          f"evaluate.enabled=true evaluate.policy={out}")
+          f"  dribble {selects} evaluate.enabled=true evaluate.policy={out}")
     return 0
 
 
