@@ -1,24 +1,37 @@
 """Keep numba's disk cache of a kernel module honest.
 
 numba invalidates a cached kernel only when its own source file changes, but our kernels inline
-``register_jitable`` code from other modules. A digest of every module a kernel compiles in is
-kept beside the cache; when any of them changed, that module's cached kernels are removed before
-numba looks at them.
+``register_jitable`` code and module constants from other modules (the model, features, SARSA,
+selection, sources, the learners' constants). A digest of every source file of the kernel's whole
+package is kept beside the cache, so no module it compiles in can be left out, now or when one is
+added; when any file changed, that module's cached kernels are removed before numba looks at them.
+The files are listed by :func:`dribble.fingerprint.source_files`, as for the results' fingerprint.
 """
 from __future__ import annotations
 
 import hashlib
 from pathlib import Path
 
-PACKAGE = Path(__file__).resolve().parent
-SHARED = [PACKAGE / "selection.py", PACKAGE / "sources.py", PACKAGE / "simulators" / "model.py",
-          PACKAGE / "learners" / "features.py", PACKAGE / "learners" / "sarsa.py"]
+from dribble.fingerprint import source_files
+
+def kernel_digest(module_file: str) -> str:
+    """sha256 over the names and contents of every source file of the kernel module's top-level package."""
+    module = Path(module_file).resolve()
+    root = module.parent
+    while (root.parent / "__init__.py").exists():  # up to the top-level package
+        root = root.parent
+    files = source_files(root.name) if (root / "__init__.py").exists() else []
+    files = files or [(module.name, module)]
+    h = hashlib.sha256()
+    for name, path in files:
+        h.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
 
 
 def drop_stale_cache(module_file: str) -> None:
     """Call at the top of a kernel module, before its ``@njit(cache=True)`` functions are defined."""
     module = Path(module_file).resolve()
-    digest = hashlib.sha256(b"".join(p.read_bytes() for p in [module, *SHARED])).hexdigest()
+    digest = kernel_digest(module_file)
     cache = module.parent / "__pycache__"
     stamp = cache / f"{module.stem}.kernels.sha256"
     try:
