@@ -65,9 +65,12 @@ def _full_error() -> bool:
 
 
 def task(cfg: DictConfig) -> dict:
-    """One job. In a sweep a failing job is recorded (job.json) and the others go on."""
-    from .job import Job, completed
-    from .results import write_json
+    """One job. In a sweep a failing job is recorded (job.json) and the others go on.
+
+    The job folder is locked while the job reads and writes it: a second process on the same folder
+    (a second command, a requeued Slurm job) fails at once and writes nothing there.
+    """
+    from .locks import locked
 
     _single_threaded()
     registry.load_plugins()  # discovery is per process: also inside launcher worker processes
@@ -79,12 +82,23 @@ def task(cfg: DictConfig) -> dict:
     from .runner import Progress
 
     Progress.live = not multirun or hc.launcher._target_.endswith("BasicLauncher")
+    job_num = hc.job.num if multirun else None
+    with locked(job_dir, "job folder"):
+        return _locked_task(cfg, job_dir, job_num, multirun, overrides)
+
+
+def _locked_task(cfg: DictConfig, job_dir: Path, job_num, multirun: bool, overrides) -> dict:
+    from .job import Job, check_complete
+    from .results import write_json
+
     try:
-        record = completed(cfg, job_dir)
+        record, why = check_complete(cfg, job_dir)
         if record is not None:
             log.info("job %s is complete in %s: skipped (resume=false to redo it)", record["method"], job_dir)
             return {**record, "resumed": True}
-        return Job(cfg, job_dir).run()
+        if why:
+            log.info("job in %s is redone: %s", job_dir, why)
+        return Job(cfg, job_dir, job_num).run()
     except Exception as e:  # recorded, so the sweep goes on and collection sees it
         message = str(e) if isinstance(e, ConfigError) else f"{type(e).__name__}: {summarize(e)}"
         write_json(job_dir / "job.json", {"status": "failed", "error": message,
@@ -150,7 +164,64 @@ class SweepProgress(Callback):
         log.info("%s: %s | sweep: %d done, %d failed%s", job, status, self.done, self.failed, remaining)
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread like KeyboardInterrupt so the sweep unwinds and stops its workers."""
+
+
+def _terminate(signum, frame) -> None:
+    raise Terminated(signum)
+
+
+def _children() -> list[int]:
+    """PIDs of this process's children (launcher workers; Linux: /proc)."""
+    try:
+        found = set()
+        for task_dir in Path(f"/proc/{os.getpid()}/task").iterdir():
+            found |= {int(p) for p in (task_dir / "children").read_text().split()}
+        return sorted(found)
+    except OSError:
+        return []
+
+
+def _stop_workers(grace: float = 5.0) -> None:
+    """Stop every worker process this one started (joblib's loky workers, submitit_local's jobs), so
+    none goes on writing into the sweep folder after the command has ended: SIGTERM, then SIGKILL."""
+    import signal
+    import time
+
+    pids = _children()
+    for pid in pids:
+        try:
+            os.kill(pid, signal.SIGTERM)
+        except OSError:
+            pass
+    deadline = time.monotonic() + grace
+    while pids and time.monotonic() < deadline:
+        pids = [p for p in pids if _alive(p)]
+        time.sleep(0.05)
+    for pid in pids:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+
+
+def _alive(pid: int) -> bool:
+    try:
+        done, _ = os.waitpid(pid, os.WNOHANG)
+        return done == 0
+    except ChildProcessError:  # not ours to reap: ask the kernel
+        try:
+            os.kill(pid, 0)
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+            return state != "Z"
+        except OSError:
+            return False
+
+
 def main() -> None:
+    import signal
+
     _single_threaded()  # before numpy and numba are imported, so that every worker inherits it
     registry.load_plugins()  # registers every plugin's config in Hydra's ConfigStore
     from .schema import store_schema
@@ -160,17 +231,31 @@ def main() -> None:
     # and without the value; with HYDRA_FULL_ERROR=1 it raises them instead, and we print one line.
     os.environ.setdefault("DRIBBLE_FULL_ERROR", os.environ.get("HYDRA_FULL_ERROR", ""))
     os.environ["HYDRA_FULL_ERROR"] = "1"
+    from .locks import LockedError
+
+    signal.signal(signal.SIGTERM, _terminate)
     try:
         hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")(task)()
-    except Exception as e:
+    except (KeyboardInterrupt, Terminated) as e:
+        _stop_workers()
         if _full_error():
             raise
-        print(f"dribble: error: {error_line(e, sys.argv[1:])}", file=sys.stderr)
+        print("dribble: interrupted; rerun the same command to resume", file=sys.stderr)
+        sys.exit(130 if isinstance(e, KeyboardInterrupt) else 143)
+    except Exception as e:
+        _stop_workers()
+        if _full_error():
+            raise
+        locked = e if isinstance(e, LockedError) else e.__cause__ if isinstance(e.__cause__, LockedError) else None
+        print(f"dribble: error: {locked if locked else error_line(e, sys.argv[1:])}", file=sys.stderr)
         sys.exit(1)
     # Failures are read from the collected job records, not from this process's memory: with
     # joblib, submitit or ray the jobs ran in other processes.
     from .collect import LAST_SWEEP
 
+    if LAST_SWEEP.get("error"):  # Hydra turns a callback's exception into a warning: fail here instead
+        print(f"dribble: error: {LAST_SWEEP['error']}", file=sys.stderr)
+        sys.exit(1)
     failed = LAST_SWEEP.get("failed", [])
     if failed:
         print("dribble: failed jobs:\n  " + "\n  ".join(failed), file=sys.stderr)

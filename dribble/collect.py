@@ -16,10 +16,54 @@ import pandas as pd
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
-from .results import ResultFileError, load_table, read_json, save_table
+from .results import ResultFileError, atomic_write_text, file_digest, load_table, read_json, save_table, table_meta
 
 log = logging.getLogger("dribble")
 LAST_SWEEP: dict[str, Any] = {}
+SWEEP_TABLES = ("episodes.parquet", "episodes.csv")  # the collected tables, beside the job folders
+
+
+class CollectError(RuntimeError):
+    """A folder that cannot be collected, or a file collection will not touch: one line naming it."""
+
+
+def is_sweep_dir(path: Path) -> bool:
+    """A Hydra sweep folder: its ``multirun.yaml``, or numbered job folders, and no job of its own."""
+    path = Path(path)
+    if (path / "job.json").exists() or (path / ".hydra").is_dir():
+        return False  # a job folder (a single run's, or one job of a sweep)
+    return (path / "multirun.yaml").exists() or any((d / ".hydra").is_dir() or (d / "job.json").exists()
+                                                     for d in job_dirs(path))
+
+
+def _written_by_collect(path: Path) -> bool:
+    """Whether ``path`` (a sweep table) is absent or a table a collection wrote, so it may be replaced."""
+    parquet = path.with_suffix(".parquet")
+    if not path.exists():
+        return True
+    if not parquet.exists():
+        return False  # a csv without the collection's parquet beside it
+    try:
+        meta = table_meta(parquet)
+    except (ResultFileError, OSError):
+        return False
+    return bool(meta.get("collected")) or (meta.get("columns") or [None])[0] == "job"
+
+
+def _check_rows(d: Path, record: dict, df: pd.DataFrame) -> str | None:
+    """Why a job's table is not the one its ``job.json`` vouches for (None: it is)."""
+    path = d / "episodes.parquet"
+    if record.get("job") is not None and record["job"] != int(d.name):
+        return f"{d / 'job.json'} is the record of job {record['job']}, not of job {d.name}"
+    expected = (record.get("files") or {}).get("episodes.parquet")
+    if expected is not None and file_digest(path) != expected:
+        return f"{path} is not the table {d / 'job.json'} recorded (sha256 differs)"
+    meta = table_meta(path)
+    if record.get("key") is not None and meta.get("key") not in (None, record["key"]):
+        return f"{path} was written for config key {meta.get('key')}, {d / 'job.json'} is for {record['key']}"
+    if record.get("rows") is not None and len(df) != record["rows"]:
+        return f"{path} has {len(df)} rows, {d / 'job.json'} recorded {record['rows']}"
+    return None
 
 
 def job_dirs(sweep_dir: Path) -> list[Path]:
@@ -32,20 +76,32 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
     """Collect the sweep; ``into`` receives the job summary before the report is drawn, so a
     report that fails cannot hide failed jobs."""
     sweep_dir = Path(sweep_dir)
+    if not sweep_dir.is_dir() or not is_sweep_dir(sweep_dir):
+        raise CollectError(f"{sweep_dir} is not a sweep folder (expected its multirun.yaml or numbered job folders, "
+                           "and no job.json of its own)")
+    for name in SWEEP_TABLES:
+        if not _written_by_collect(sweep_dir / name):
+            raise CollectError(f"{sweep_dir / name}: refusing to replace a file a collection did not write")
     tables, jobs = [], []
+    record: Any = None
     for d in job_dirs(sweep_dir):
         row = {"job": int(d.name), "dir": d.name, "status": "incomplete", "error": ""}
         record_path = d / "job.json"
         if record_path.exists():
             try:
                 record = read_json(record_path)
+                if not isinstance(record, dict):
+                    raise ValueError(f"expected a JSON object, found {type(record).__name__}")
                 row.update(status=record.get("status", "?"), error=record.get("error", ""),
                            method=record.get("method", ""), seconds=record.get("seconds"))
-            except ValueError as e:
-                row.update(status="failed", error=f"unreadable job.json: {e}")
+            except (OSError, ValueError) as e:
+                row.update(status="failed", error=f"unreadable {record_path}: {e}")
         if row["status"] == "ok":
             try:
                 df = load_table(d / "episodes.parquet")
+                wrong = _check_rows(d, record, df)
+                if wrong:
+                    raise ResultFileError(wrong)
                 df.insert(0, "job", int(d.name))
                 tables.append(df)
             except (ResultFileError, FileNotFoundError) as e:
@@ -53,7 +109,7 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
         jobs.append(row)
     jobs_df = pd.DataFrame(jobs)
     if len(jobs_df):
-        jobs_df.to_csv(sweep_dir / "jobs.csv", index=False)
+        atomic_write_text(sweep_dir / "jobs.csv", jobs_df.to_csv(index=False))
     failed = [f"{r['job']}: {r['status']}: {r['error']}" for r in jobs if r["status"] != "ok"]
     summary: dict[str, Any] = {"sweep_dir": str(sweep_dir), "jobs": len(jobs), "ok": len(jobs) - len(failed),
                                "failed": failed}
@@ -61,13 +117,13 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
         into.clear()
         into.update(summary)
     if not tables:  # nothing ok: no stale sweep table of an earlier collection may stay behind
-        for name in ("episodes.parquet", "episodes.csv"):
+        for name in SWEEP_TABLES:  # checked above: written by a collection
             (sweep_dir / name).unlink(missing_ok=True)
     if tables:
         episodes = pd.concat(tables, ignore_index=True)
         for c in ("termination",):
             episodes[c] = episodes[c].astype(str)
-        save_table(sweep_dir / "episodes.parquet", episodes, csv=True)
+        save_table(sweep_dir / "episodes.parquet", episodes, {"collected": True}, csv=True)
         summary["rows"] = len(episodes)
         from .report import report
 
@@ -77,11 +133,50 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
 
 
 class CollectCallback(Callback):
-    """Hydra callback: collect the sweep when it ends (in the launching process)."""
+    """Hydra callback: lock the sweep folder when the sweep starts, collect it when it ends (in the
+    launching process).
+
+    The lock (``dribble.locks``) is held from before the first job until the collection is written:
+    a second sweep into the same folder fails at once, naming the folder and this process's PID.
+    Hydra turns a callback's exception into a warning, so a failed collection is recorded in
+    ``LAST_SWEEP["error"]`` and ``dribble.app.main`` exits 1 with it.
+    """
+
+    lock: int | None = None
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        from .locks import LockedError, acquire
+
+        LAST_SWEEP.clear()
+        try:
+            self.lock = acquire(Path(config.hydra.sweep.dir), "sweep folder")
+        except LockedError as e:  # SystemExit passes Hydra's callback guard: nothing of this sweep runs
+            print(f"dribble: error: {e}", file=sys.stderr)
+            raise SystemExit(1) from None
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        summary = collect(Path(config.hydra.sweep.dir), figures=bool(config.get("figures", True)), into=LAST_SWEEP)
-        LAST_SWEEP.update(summary)
+        from .locks import release
+
+        try:
+            summary = collect(Path(config.hydra.sweep.dir), figures=bool(config.get("figures", True)), into=LAST_SWEEP)
+            LAST_SWEEP.update(summary)
+        except Exception as e:
+            LAST_SWEEP["error"] = f"collecting {config.hydra.sweep.dir} failed: {describe_error(e)}"
+            log.error("%s", LAST_SWEEP["error"])
+        finally:
+            release(self.lock)
+            self.lock = None
+
+
+def describe_error(e: BaseException) -> str:
+    """One line for a collection error; an OSError names its file (``dribble.results`` sees to it)."""
+    if isinstance(e, (CollectError, ResultFileError)):
+        return str(e)
+    if isinstance(e, OSError):
+        return f"{e.strerror or type(e).__name__}: {e.filename}" if e.filename else f"{type(e).__name__}: {e}"
+    from .config import summarize
+
+    return f"{type(e).__name__}: {summarize(e)}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -93,7 +188,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"dribble-collect: error: {args.sweep_dir} is not a folder", file=sys.stderr)
         return 2
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    summary = collect(args.sweep_dir, figures=not args.no_figures)
+    try:
+        summary = collect(args.sweep_dir, figures=not args.no_figures)
+    except Exception as e:
+        print(f"dribble-collect: error: {describe_error(e)}", file=sys.stderr)
+        return 1
     print(f"{summary['ok']}/{summary['jobs']} jobs collected into {args.sweep_dir / 'episodes.parquet'}")
     for f in summary["failed"]:
         print(f"  failed or unfinished: {f}", file=sys.stderr)

@@ -156,11 +156,18 @@ def learning_curve(episodes: pd.DataFrame, path: Path, title: str = "", window: 
 
 
 def save(fig, path: Path, pdf: bool = False) -> Path:
+    """Write the figure (and its PDF) atomically, like the tables: a full disk leaves no truncated figure."""
+    import io
+
+    from .results import atomic_write_bytes
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    if pdf:
-        fig.savefig(path.with_suffix(".pdf"))
-    plt.close(fig)
+    try:
+        for target, kwargs in [(path, {"dpi": 120})] + ([(path.with_suffix(".pdf"), {})] if pdf else []):
+            buf = io.BytesIO()
+            fig.savefig(buf, format=target.suffix.lstrip("."), **kwargs)
+            atomic_write_bytes(target, buf.getvalue())
+    finally:
+        plt.close(fig)
     return path
 

@@ -11,8 +11,10 @@ import dataclasses
 import hashlib
 import json
 import logging
+import os
 import resource
 import shutil
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -22,9 +24,11 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from . import __version__
-from .config import ConfigError
+from .config import ConfigError, summarize
+from .fingerprint import code_fingerprint
 from .measures import best_run_score, episode_measures, learning_summary
-from .results import ResultFileError, load_policy, read_json, save_policy, save_table, write_json
+from .results import (ResultFileError, atomic_write_bytes, atomic_write_text, file_digest, load_policy, read_json,
+                      save_policy, save_table, write_json)
 from .interfaces import Simulator
 from .runner import Plugins, Progress, build, choose_engine, plugin_config, run_test_protocol, train
 
@@ -56,10 +60,31 @@ def plugin_container(cfg: DictConfig) -> dict:
     return {k: OmegaConf.to_container(cfg[k], resolve=True) for k in PLUGIN_KINDS}
 
 
+def job_entries(cfg: DictConfig) -> list:
+    """The registry entries of the plugins a job uses (its five, and ``evaluate.simulator``'s).
+
+    An unknown name is left out: the job's own checks report it.
+    """
+    from . import registry
+
+    names = [(kind, OmegaConf.select(cfg, f"{kind}.name")) for kind in PLUGIN_KINDS]
+    names.append(("simulator", OmegaConf.select(cfg, "evaluate.simulator", default=None)))
+    entries = []
+    for kind, name in names:
+        if isinstance(name, str) and name in registry.names(kind):
+            entries.append(registry.get(kind, name))
+    return entries
+
+
+def fingerprint(cfg: DictConfig) -> dict:
+    """The code fingerprint of a job (:mod:`dribble.fingerprint`): framework, its plugins, versions."""
+    return code_fingerprint(job_entries(cfg))
+
+
 def run_key(cfg: DictConfig, run: int) -> str:
-    """Content address of one trained run: everything that changes its numbers."""
-    blob = json.dumps({"version": __version__, "plugins": plugin_container(cfg), "seed": cfg.seed, "run": run},
-                      sort_keys=True)
+    """Content address of one trained run: everything that changes its numbers, the code included."""
+    blob = json.dumps({"version": __version__, "code": fingerprint(cfg)["digest"], "plugins": plugin_container(cfg),
+                       "seed": cfg.seed, "run": run}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
@@ -69,13 +94,18 @@ NOT_IN_JOB_KEY = ("engine", "chunk", "store", "resume", "figures")
 
 
 def job_key(cfg: DictConfig) -> str:
-    """Content address of a job's results: its whole config but ``NOT_IN_JOB_KEY``, and the version.
+    """Content address of a job's results: its whole config but ``NOT_IN_JOB_KEY``, the version and the
+    code fingerprint.
 
     The excluded keys are dropped before resolving, so ``store``'s ``${hydra:...}`` needs no Hydra.
     """
     kept = OmegaConf.masked_copy(cfg, [k for k in cfg if k not in NOT_IN_JOB_KEY])
     c = OmegaConf.to_container(kept, resolve=True)
-    return hashlib.sha256(json.dumps({"version": __version__, **c}, sort_keys=True, default=str).encode()).hexdigest()[:20]
+    blob = json.dumps({"version": __version__, "code": fingerprint(cfg)["digest"], **c}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+MAX_SEED = 2**63 - 1  # the seed column of every table is int64
 
 
 def check_top_level(cfg: DictConfig) -> None:
@@ -115,11 +145,18 @@ def check_top_level(cfg: DictConfig) -> None:
         return length(2, positive_int)(v) or (
             None if v[0] <= v[1] <= episodes else f"[first, last] with 1 <= first <= last <= {episodes}")
 
-    checks = [("runs", positive_int), ("chunk", positive_int), ("seed", nonneg_int), ("engine", one_of(*ENGINES)),
+    def seed(v):
+        return nonneg_int(v) or (None if v <= MAX_SEED else f"an integer <= 2**63 - 1 = {MAX_SEED}")
+
+    def test_simulator(v):
+        known = registry.names("simulator")
+        return None if v is None or v in known else f"null or a registered simulator (one of {', '.join(known)})"
+
+    checks = [("runs", positive_int), ("chunk", positive_int), ("seed", seed), ("engine", one_of(*ENGINES)),
               ("fitness.t_dp_max", positive), ("fitness.smooth", positive_int), ("fitness.thresholds", finite_list)]
     if value("evaluate.enabled"):
         checks += [("evaluate.episodes", positive_int), ("evaluate.noise", nonneg), ("evaluate.beta_kappa", nonneg),
-                   ("evaluate.window", window)]
+                   ("evaluate.window", window), ("evaluate.simulator", test_simulator)]
     for key, check in checks:
         v = value(key)
         expected = check(v)
@@ -127,14 +164,93 @@ def check_top_level(cfg: DictConfig) -> None:
             raise ConfigError(key, v, expected)
 
 
+def physical_memory() -> int:
+    """Bytes of memory this process may use: the machine's RAM, or its cgroup's limit if lower."""
+    have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    try:
+        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        if limit.isdigit():
+            have = min(have, int(limit))
+    except OSError:
+        pass
+    return have
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "KB", "MB", "GB", "TB"):
+        if n < 1000 or unit == "TB":
+            return f"{n:.1f} {unit}" if unit != "B" else f"{int(n)} B"
+        n /= 1000.0
+    return ""
+
+
+def _largest_size(node: Any, prefix: str) -> tuple[str, Any]:
+    """The integer leaf with the largest value in a plugin's config: the size to blame for its tables."""
+    best: tuple[str, Any] = (prefix, None)
+    if dataclasses.is_dataclass(node):
+        node = {f.name: getattr(node, f.name) for f in dataclasses.fields(node)}
+    if isinstance(node, dict):
+        for k, v in node.items():
+            key, value = _largest_size(v, f"{prefix}.{k}")
+            if value is not None and (best[1] is None or value > best[1]):
+                best = (key, value)
+    elif isinstance(node, int) and not isinstance(node, bool):
+        best = (prefix, node)
+    return best
+
+
+# Bytes per episode row while a job builds its table (about 21 columns, the run's statistics and
+# the concatenation's copy); an estimate, used only to refuse sizes that cannot fit.
+ROW_BYTES = 400
+
+
 class Job:
-    def __init__(self, cfg: DictConfig, job_dir: Path):
-        self.cfg, self.dir = cfg, Path(job_dir)
+    def __init__(self, cfg: DictConfig, job_dir: Path, job_num: int | None = None):
+        self.cfg, self.dir, self.job_num = cfg, Path(job_dir), job_num
         check_top_level(cfg)
-        self.plugins: Plugins = build(cfg)  # every plugin config checked before any work
+        try:
+            self.plugins: Plugins = build(cfg)  # every plugin config checked before any work
+        except MemoryError as e:
+            key, value = _largest_size(OmegaConf.to_container(cfg.learner, resolve=True), "learner")
+            raise ConfigError(key, value, f"a size whose tables fit in the {_size(physical_memory())} of memory this "
+                                          f"machine has ({summarize(e)})") from None
         self.fast = choose_engine(self.plugins, cfg.engine)
         self.method = method_label(cfg)
         self.store = Path(cfg.store) if cfg.store else None
+        self.test_sim = self.test_simulator() if cfg.evaluate.enabled else None
+        self.check_memory()
+        if self.store is not None and self.plugins.learner.trains():
+            self.check_store()
+
+    def check_memory(self) -> None:
+        """Refuse sizes whose tables or episode rows cannot fit in this machine's memory, before any episode."""
+        cfg, p = self.cfg, self.plugins
+        episodes = int(getattr(p.learner.cfg, "episodes", 0)) if p.learner.trains() else 0
+        tables = sum(np.asarray(v).nbytes for v in p.learner.policy().values())
+        test = int(cfg.evaluate.episodes) if cfg.evaluate.enabled else 0
+        rows = cfg.runs * episodes + test
+        have = physical_memory()
+        need = tables * (cfg.runs + 3) + rows * ROW_BYTES  # every run's tables are kept until the best is tested
+        if need <= have:
+            return
+        if rows * ROW_BYTES >= tables * (cfg.runs + 3):
+            key, value = ("learner.episodes", episodes) if cfg.runs * episodes >= test else ("evaluate.episodes", test)
+            what = f"{rows} episode rows ({cfg.runs} runs)"
+        else:
+            key, value = _largest_size(p.learner.cfg, "learner")
+            what = f"tables of {_size(tables)} per run ({cfg.runs} runs)"
+        raise ConfigError(key, value, f"a size that fits in memory: {what} need about {_size(need)}, this machine "
+                                      f"has {_size(have)}")
+
+    def check_store(self) -> None:
+        """The store must take this job's runs: found out now, not after the first run trained."""
+        try:
+            self.store.mkdir(parents=True, exist_ok=True)
+            fd, probe = tempfile.mkstemp(dir=self.store, prefix=".probe.", suffix=".tmp")
+            os.close(fd)
+            os.unlink(probe)
+        except OSError as e:
+            raise ConfigError("store", str(self.store), f"a folder this process can write ({e.strerror or e})") from None
 
     # -- columns shared by every row, so tables of many jobs concatenate without joins --------
     def meta(self) -> dict[str, Any]:
@@ -160,12 +276,15 @@ class Job:
         cached = self._cached_run(key, run)
         if cached is not None:
             return cached
+        if self.store is not None and cfg.resume:
+            log.info("%s run %d/%d: training (the store has no run of this config and code, key %s)", self.method,
+                     run + 1, cfg.runs, key)
         progress = Progress(f"{self.method} run {run + 1}/{cfg.runs}", p.learner.cfg.episodes)
         t0 = time.perf_counter()
         stats = train(p, self.fast, cfg.seed, run, cfg.chunk, progress=progress)
         seconds = time.perf_counter() - t0
         meta = {"config": plugin_container(cfg), "seed": int(cfg.seed), "run": run, "method": self.method,
-                "key": key, "seconds": seconds, "steps": int(stats[:, 0].sum())}
+                "key": key, "fingerprint": fingerprint(cfg), "seconds": seconds, "steps": int(stats[:, 0].sum())}
         arrays = {**p.learner.policy(), "train_stats": stats}
         self._save_policy(self.dir / "policies" / f"run_{run}.npz", arrays, meta)
         if self.store is not None:
@@ -174,7 +293,23 @@ class Job:
 
     def _save_policy(self, path: Path, arrays, meta) -> None:
         save_policy(path, arrays, meta)
-        OmegaConf.save(self.cfg, path.with_suffix(".yaml"))  # the config beside it
+        atomic_write_text(path.with_suffix(".yaml"), OmegaConf.to_yaml(self.cfg))  # the config beside it
+
+    def _foreign(self, meta: dict, key: str, run: int) -> str | None:
+        """Why a stored run's own header does not belong to the slot it was found in (None: it does)."""
+        code = fingerprint(self.cfg)["digest"]
+        found = (meta.get("fingerprint") or {}).get("digest") if isinstance(meta.get("fingerprint"), dict) else None
+        if meta.get("key") != key:
+            return f"its header names key {meta.get('key')!r}, not {key!r}"
+        if found != code:
+            return f"it was trained by other code (fingerprint {found}, now {code})"
+        expected = json.loads(json.dumps(plugin_container(self.cfg), sort_keys=True))
+        if meta.get("config") != expected:
+            where, stored, wanted = first_difference(meta.get("config"), expected)
+            return f"it was trained with {where}={stored!r}, not {wanted!r}"
+        if meta.get("seed") != int(self.cfg.seed) or meta.get("run") != run:
+            return f"it is run {meta.get('run')!r} of seed {meta.get('seed')!r}, not run {run} of seed {self.cfg.seed}"
+        return None
 
     def _cached_run(self, key: str, run: int) -> np.ndarray | None:
         if self.store is None or not self.cfg.resume:
@@ -185,19 +320,29 @@ class Job:
         try:
             arrays, meta = load_policy(path)
         except ResultFileError as e:
-            log.warning("ignoring a stored run that cannot be read: %s", e)
+            log.warning("ignoring a stored run that cannot be read: %s; retraining it", e)
             return None
-        self.plugins.learner.load_policy(arrays)
+        foreign = self._foreign(meta, key, run)
+        if foreign is None and "train_stats" not in arrays:
+            foreign = "it holds no training statistics"
+        if foreign is not None:
+            log.warning("ignoring the stored run %s: %s; retraining it", path, foreign)
+            return None
+        try:
+            self.plugins.learner.load_policy(arrays)
+        except (ValueError, KeyError) as e:
+            log.warning("ignoring the stored run %s: %s; retraining it", path, summarize(e))
+            return None
         target = self.dir / "policies" / f"run_{run}.npz"
-        target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(path, target)
-        OmegaConf.save(self.cfg, target.with_suffix(".yaml"))
+        atomic_write_bytes(target, path.read_bytes())
+        atomic_write_text(target.with_suffix(".yaml"), OmegaConf.to_yaml(self.cfg))
         log.info("%s run %d/%d: reusing the stored run %s", self.method, run + 1, self.cfg.runs, path)
         return arrays["train_stats"]
 
     # -- the test protocol -----------------------------------------------------------------
     def test_simulator(self) -> Simulator:
-        """The simulator of the test protocol: the job's own, or ``evaluate.simulator`` with its defaults."""
+        """The simulator of the test protocol: the job's own, or ``evaluate.simulator`` with its defaults
+        (built with the job, so that its config is checked before any episode)."""
         name = self.cfg.evaluate.simulator
         if not name or name == self.cfg.simulator.name:
             return self.plugins.simulator
@@ -233,16 +378,22 @@ class Job:
         if learning:
             log.info("%s learning over %d runs: %s", self.method, cfg.runs, describe_learning(learning))
         if cfg.evaluate.enabled:
-            sim = self.test_simulator()
+            sim = self.test_sim
             stats = self.test(best, policies.get(best), sim)
             tables.append(self.table(stats, best, "test", cfg.evaluate.noise, sim))
         episodes = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
-        save_table(self.dir / "episodes.parquet", episodes, {"config": OmegaConf.to_container(cfg, resolve=True)})
+        key = job_key(cfg)
+        save_table(self.dir / "episodes.parquet", episodes, {"config": OmegaConf.to_container(cfg, resolve=True),
+                                                             "key": key, "job": self.job_num})
+        written = ["episodes.parquet", *(f"policies/run_{r}.{ext}" for r in policies for ext in ("npz", "yaml"))]
         if cfg.figures and len(episodes):
             from .figures import learning_curve
 
             learning_curve(episodes, self.dir / "learning_curve.png", title=self.method)
-        record = {"status": "ok", "method": self.method, "key": job_key(cfg), "best_run": best,
+            written.append("learning_curve.png")
+        record = {"status": "ok", "method": self.method, "key": key, "job": self.job_num,
+                  "fingerprint": fingerprint(cfg), "files": {f: file_digest(self.dir / f) for f in written},
+                  "best_run": best,
                   "scores": scores, "learning": learning, "seconds": time.perf_counter() - t0, "rows": len(episodes),
                   "steps": int(episodes["steps"].sum()) if len(episodes) else 0,
                   "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
@@ -275,23 +426,58 @@ def clear_results(job_dir: Path) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def completed(cfg: DictConfig, job_dir: Path) -> dict | None:
-    """The record of a complete earlier run of this very job in this folder, if any.
+def first_difference(a: Any, b: Any, prefix: str = "") -> tuple[str, Any, Any]:
+    """The first dotted key where two nested configs differ, with both values."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b), key=str):
+            if a.get(k, "<missing>") != b.get(k, "<missing>"):
+                return first_difference(a.get(k, "<missing>"), b.get(k, "<missing>"), f"{prefix}.{k}" if prefix else str(k))
+    return prefix or "config", a, b
+
+
+def check_complete(cfg: DictConfig, job_dir: Path) -> tuple[dict | None, str]:
+    """``(record, "")`` for a complete earlier run of this very job in this folder, else ``(None, why)``
+    (``why`` is empty when there is no record at all).
 
     Complete means: ``job.json`` (written last, atomically, and removed first when a job starts)
-    says ``ok``, was written for the same results (:func:`job_key`, so a failed run's record or
-    one of another config never counts), and the files it vouches for are still there.
+    says ``ok``; was written by the same code (its fingerprint) for the same results
+    (:func:`job_key`, so a failed run's record or one of another config never counts); and every
+    file it vouches for is there with the size and sha256 it recorded.
     """
     d = Path(job_dir)
     if not cfg.resume:
-        return None
+        return None, ""
+    path = d / "job.json"
+    if not path.exists():
+        return None, ""
     try:
-        record = read_json(d / "job.json")
-    except (OSError, ValueError):
-        return None
-    if not isinstance(record, dict) or record.get("status") != "ok" or record.get("key") != job_key(cfg):
-        return None
-    files = [d / "episodes.parquet", *(d / "policies" / f"run_{run}.npz" for run in record.get("scores", {}))]
-    if not all(f.exists() for f in files):
-        return None
-    return record
+        record = read_json(path)
+    except (OSError, ValueError) as e:
+        return None, f"{path} cannot be read ({summarize(e)})"
+    if not isinstance(record, dict):
+        return None, f"{path} is not a job record"
+    if record.get("status") != "ok":
+        return None, "its earlier run did not finish ok"
+    code = fingerprint(cfg)["digest"]
+    found = record.get("fingerprint", {}).get("digest") if isinstance(record.get("fingerprint"), dict) else None
+    if found != code:
+        return None, f"its results were made by other code (fingerprint {found}, now {code})"
+    if record.get("key") != job_key(cfg):
+        return None, "its config differs from this job's"
+    files = record.get("files")
+    if not isinstance(files, dict) or "episodes.parquet" not in files:
+        return None, f"{path} lists no files to verify"
+    for name, expected in sorted(files.items()):
+        try:
+            actual = file_digest(d / name)
+        except OSError:
+            return None, f"{d / name} is missing"
+        if actual != expected:
+            return None, (f"{d / name} is not the file job.json recorded ({actual['bytes']} bytes, sha256 "
+                          f"{actual['sha256'][:12]}..., recorded {expected.get('bytes') if isinstance(expected, dict) else expected})")
+    return record, ""
+
+
+def completed(cfg: DictConfig, job_dir: Path) -> dict | None:
+    """The record of a complete earlier run of this very job in this folder, if any (:func:`check_complete`)."""
+    return check_complete(cfg, job_dir)[0]
