@@ -214,11 +214,11 @@ class Job:
             key, value = _largest_size(OmegaConf.to_container(cfg.learner, resolve=True), "learner")
             raise ConfigError(key, value, f"a size whose tables fit in the {_size(physical_memory())} of memory this "
                                           f"machine has ({summarize(e)})") from None
+        self.check_memory()  # before the compiled trainer copies the tables
         self.fast = choose_engine(self.plugins, cfg.engine)
         self.method = method_label(cfg)
         self.store = Path(cfg.store) if cfg.store else None
         self.test_sim = self.test_simulator() if cfg.evaluate.enabled else None
-        self.check_memory()
         if self.store is not None and self.plugins.learner.trains():
             self.check_store()
 

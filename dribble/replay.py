@@ -401,8 +401,14 @@ def main(argv: list[str] | None = None) -> int:
     try:
         traj, written = replay(args.policy, seed=args.seed, noise=args.noise, beta=args.beta, out=args.out,
                                stem=args.name, frames=args.frames, fps=args.fps, animation=not args.no_animation)
-    except (FileNotFoundError, ResultFileError, ConfigError, ValueError) as e:
+    except FileNotFoundError as e:
+        print(f"dribble-replay: error: {e.filename or args.policy}: no such file", file=sys.stderr)
+        return 1
+    except (ResultFileError, ConfigError, ValueError) as e:
         print(f"dribble-replay: error: {e}", file=sys.stderr)
+        return 1
+    except OSError as e:  # a folder it cannot write, a full disk: the file it was writing
+        print(f"dribble-replay: error: {e.filename}: {e.strerror}", file=sys.stderr)
         return 1
     print(f"{REASONS.get(traj.termination, traj.termination)} after {traj.steps} steps "
           f"(t_DP {traj.t_dp:.1f} s, %t_FS {traj.pct_t_fs:.1f})")

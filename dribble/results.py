@@ -9,6 +9,7 @@ Nothing is ever unpickled: a policy holding an object array is refused before it
 """
 from __future__ import annotations
 
+import errno
 import hashlib
 import io
 import json
@@ -112,6 +113,8 @@ def save_policy(path: Path, arrays: dict[str, np.ndarray], meta: dict[str, Any])
 
 def _read_npz(path: Path) -> dict[str, np.ndarray]:
     """Every array of an npz; raises on anything that is not plain numeric ``.npy`` members."""
+    if not Path(path).exists():  # zipfile would call a missing file "not a zip archive"
+        raise FileNotFoundError(errno.ENOENT, "no such file", str(path))
     if not zipfile.is_zipfile(path):
         raise ResultFileError(f"{path}: not a readable policy file (not a zip archive; truncated or foreign?)")
     with zipfile.ZipFile(path) as zf:

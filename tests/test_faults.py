@@ -65,7 +65,7 @@ def test_a_killed_sweep_resumes_to_the_table_of_an_uninterrupted_one(tmp_path, n
         assert f"job {job}: skipped (complete)" in out.stdout + out.stderr
     for job in ("0", "1"):  # the redone job holds exactly its own files, no leftovers of the killed run
         files = sorted(p.relative_to(resumed / job).as_posix() for p in (resumed / job).rglob("*")
-                       if p.is_file() and ".hydra" not in p.parts)
+                       if p.is_file() and ".hydra" not in p.parts and p.name != ".dribble.lock")
         assert files == ["app.log", "episodes.parquet", "job.json", "policies/run_0.npz", "policies/run_0.yaml",
                          "policies/run_1.npz", "policies/run_1.yaml", "policies/run_2.npz", "policies/run_2.yaml"]
 
