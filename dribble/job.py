@@ -390,7 +390,8 @@ class Job:
             from .figures import learning_curve
 
             learning_curve(episodes, self.dir / "learning_curve.png", title=self.method)
-            written.append("learning_curve.png")
+            if (self.dir / "learning_curve.png").exists():  # not drawn for a job without training rows
+                written.append("learning_curve.png")
         record = {"status": "ok", "method": self.method, "key": key, "job": self.job_num,
                   "fingerprint": fingerprint(cfg), "files": {f: file_digest(self.dir / f) for f in written},
                   "best_run": best,
