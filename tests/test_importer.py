@@ -177,3 +177,14 @@ def test_evaluate_policy_is_checked_before_any_episode(tmp_path, compose_config)
         with pytest.raises(ConfigError) as e:
             Job(cfg, tmp_path / "job")
         assert str(e.value).startswith("evaluate.policy=") and expected in str(e.value), str(e.value)
+
+
+def test_a_reimported_policy_is_another_job(tmp_path, compose_config):
+    from dribble.job import job_key
+
+    policy = tmp_path / "p.npz"
+    policy.write_bytes(b"first")
+    cfg = compose_config("evaluate.enabled=true", f"evaluate.policy={policy}")
+    before = job_key(cfg)
+    policy.write_bytes(b"second")  # the same path, other tables
+    assert job_key(cfg) != before
