@@ -362,12 +362,19 @@ class Job:
 
     # -- the test protocol -----------------------------------------------------------------
     def test_simulator(self) -> Simulator:
-        """The simulator of the test protocol: the job's own, or ``evaluate.simulator`` with its defaults
-        (built with the job, so that its config is checked before any episode)."""
+        """The simulator of the test protocol: the job's own, or ``evaluate.simulator`` (built with the job,
+        so that its config is checked before any episode). The other simulator takes the job's values of
+        the fields both configs have (the task: rewards, termination, walk engine, ...) and its own defaults
+        for the rest (how its ball moves)."""
         name = self.cfg.evaluate.simulator
         if not name or name == self.cfg.simulator.name:
             return self.plugins.simulator
-        entry, sim_cfg = plugin_config("simulator", {"name": name})
+        from . import registry
+
+        fields = {f.name for f in dataclasses.fields(registry.get("simulator", name).config_cls)} - {"name"}
+        own = OmegaConf.to_container(self.cfg.simulator, resolve=True)
+        shared = {k: v for k, v in own.items() if k in fields}
+        entry, sim_cfg = plugin_config("simulator", {"name": name, **shared})
         return entry.cls(sim_cfg)
 
     def test(self, run: int, policy: dict[str, np.ndarray] | None, sim: Simulator | None = None) -> np.ndarray:

@@ -17,7 +17,7 @@ class EvaluateConfig:
     beta_kappa: float = 23.965858  # beta still decays with E = 8 over the test episodes
     beta_offset: int = 1
     window: List[int] = field(default_factory=lambda: [70, 100])  # Table 2: mean and SD over these episodes
-    simulator: Optional[str] = None  # test on another registered simulator (its defaults), e.g. physics
+    simulator: Optional[str] = None  # test on another registered simulator (the job's shared task values), e.g. physics
     # How this method's row of the per-row Table 2 is computed, as the authors made it: test (the test
     # protocol above) or learning (the best run's mean over its final training window, each SD the
     # mean over runs of each run's SD there: the committed file of Table 2's CoSh row).

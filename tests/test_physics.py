@@ -214,3 +214,14 @@ def test_engines_on_the_physics_simulator(compose_config):
     """engine=fast compiles the agents only; engine=reference runs everything in Python."""
     assert isinstance(choose_engine(build(compose_config(*SHORT)), "fast"), StepTrainer)
     assert choose_engine(build(compose_config(*SHORT)), "reference") is None
+
+
+def test_a_test_on_physics_keeps_the_jobs_task_values(compose_config, tmp_path):
+    # the job's shared task values (the ball-line goal, r_x's penalty, the walk limits) carry over to
+    # evaluate.simulator; what only the physics world has keeps its defaults
+    cfg = compose_config("method=nash_optimistic", "simulator.rx_penalty=sum", "evaluate.enabled=true",
+                         "evaluate.simulator=physics", "learner.episodes=2", "store=null")
+    sim = Job(cfg, tmp_path).test_sim
+    assert isinstance(sim, PhysicsSimulator)
+    assert sim.cfg.ball_line_goal is True and sim.cfg.rx_penalty == "sum" and sim.cfg.noise == 0.1
+    assert sim.cfg.substeps == PhysicsConfig().substeps
