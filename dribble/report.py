@@ -21,9 +21,11 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from . import reference
+from . import stats as st
 from . import thresholds as th
 
 log = logging.getLogger("dribble")
@@ -43,7 +45,9 @@ TABLE2_ORDER = ("RL-FLC", "DL zeros", "NASh optimistic", "CoSh pessimistic", "Be
 RATIO_FACTOR = 1.5        # time-to-threshold ratios within a factor 1.5 of the paper's
 ASYMPTOTE_SLACK = 300     # DL's asymptote within 1500 +- 300 episodes ("about 1500")
 SPEEDUP_POINTS = 10.0     # a t_DP reduction within 10 percentage points of the paper's
-IDENTICAL_RUNS = "the three initializations give identical runs (see Q initialization)"
+ASYMPTOTE_RESAMPLES = 2000  # resamples of whole mean curves (runs x episodes) for the asymptote's CI
+IDENTICAL_RUNS = ("the three initializations give identical runs (see Q initialization): the claim cannot hold "
+                  "in this profile")
 
 
 @dataclass
@@ -236,21 +240,43 @@ def _table2_lines(ours: pd.DataFrame, paper: pd.DataFrame) -> list[str]:
 
 
 # -- learning curves: final values, time to threshold --------------------------------------------
+RUN_MEASURES = ("t_dp", "pct_t_fs", "reward_sum", "fitness")
+
+
+def run_level(train: pd.DataFrame) -> pd.DataFrame:
+    """One row per run: its final-window mean of each measure and of the reward sum (the run-level
+    values every mean over runs, its SE and CI rest on)."""
+    late = th._final_rows(train, th.FINAL_WINDOW_START)
+    per_run = late.groupby("run")[["t_dp", "pct_t_fs", "reward_x", "reward_y", "reward_theta", "fitness"]].mean()
+    return per_run.assign(reward_sum=per_run[["reward_x", "reward_y", "reward_theta"]].sum(axis=1))
+
+
 def training_table(configs: dict[str, Configuration], smooth: int, thresholds: tuple[float, ...],
                    direction: str) -> pd.DataFrame:
-    """Per trained configuration: final-window values, the smoothed F's range, the episode it
-    reaches each threshold and where its asymptote begins."""
+    """Per trained configuration: final-window values (mean over runs, with the number of runs, the
+    SE and the 95 % bootstrap CI over runs), the smoothed F's range, the episode its mean curve
+    reaches each threshold, each run's time to threshold (how many runs reach it, their median and
+    its CI) and where its asymptote begins."""
     rows = []
     for c in configs.values():
         if c.train.empty:
             continue
         f = th.mean_curve(c.train, "fitness", smooth)
-        row = {"method": c.label, "runs": c.runs, "episodes": c.episodes,
-               "t_dp": th.final_value(c.train, "t_dp"), "pct_t_fs": th.final_value(c.train, "pct_t_fs"),
-               "reward_sum": th.reward_score(c.train), "fitness": th.final_value(c.train, "fitness"),
-               "f_first": float(f.iloc[0]), "f_last": float(f.iloc[-1]), "f_lowest": float(f.min())}
+        per_run = run_level(c.train)
+        row = {"method": c.label, "runs": c.runs, "episodes": c.episodes}
+        for m in RUN_MEASURES:
+            v = per_run[m].to_numpy()
+            iv = st.bootstrap(v)
+            row[m] = iv.estimate
+            row[f"{m}_se"] = float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else float("nan")
+            row[f"{m}_lo"], row[f"{m}_hi"] = iv.lo, iv.hi
+        row.update({"f_first": float(f.iloc[0]), "f_last": float(f.iloc[-1]), "f_lowest": float(f.min())})
         for t in thresholds:
             row[f"reach_{t:g}"] = th.time_to_threshold(f, t, direction)
+            times = th.run_times_to_threshold(c.train, t, direction, smooth).to_numpy()
+            iv = st.bootstrap(times, "median")
+            row[f"reach_runs_{t:g}"] = int(np.isfinite(times).sum())
+            row[f"reach_median_{t:g}"], row[f"reach_lo_{t:g}"], row[f"reach_hi_{t:g}"] = iv.estimate, iv.lo, iv.hi
         row["asymptote"] = th.settle_episode(f)
         rows.append(row)
     return pd.DataFrame(rows)
@@ -262,147 +288,331 @@ def fitness_direction(configs: dict[str, Configuration], smooth: int) -> str | N
     return th.crossing_direction(curves)
 
 
-# -- claims of section 6 -------------------------------------------------------------------------
+# -- claims of section 6, as hypotheses ---------------------------------------------------------
+REPRODUCED, CONTRADICTED, UNDECIDED = "reproduced", "contradicted", "undecided"
+BY_CONSTRUCTION, NOT_CHECKED = "fails by construction", "not checked"
+RUNS = "runs"                 # the statistical unit: each run's final-window mean (all runs of the method)
+EPISODES = "test episodes"    # the episodes of a Table 2 row: one best run's policy
+
+
 @dataclass
 class Claim:
+    """A claim of the paper as a hypothesis: what it says, the verdict, what we measured, and the
+    statistic, CI and test the verdict rests on."""
+
     text: str
-    status: str  # reproduced | not reproduced | not checked
+    status: str  # reproduced | contradicted | undecided | fails by construction | not checked
     ours: str
+    key: str = ""
+    n: int | None = None        # samples per group the verdict rests on
+    unit: str = RUNS            # what a sample is (RUNS, EPISODES)
+    ci: str = ""                # the statistic and its 95 % CI, beside the paper's value
+    test: str = ""              # the test and its p-values, or the rule for a CI
+    needed: int | None = None   # samples per group that would decide an undecided claim at 80 % power
+
+    @property
+    def verdict(self) -> str:
+        if self.status == UNDECIDED and self.n is not None:
+            return f"undecided with {self.n} {self.unit if self.unit == RUNS else 'episodes'}"
+        return self.status
+
+    @property
+    def needed_text(self) -> str:
+        if self.status != UNDECIDED:
+            return ""
+        unit = "runs" if self.unit == RUNS else "test episodes"
+        if self.needed is None:
+            if "CI undefined" in self.ci:
+                return "The CI is undefined (too few runs reach the threshold): more runs of this length cannot decide it"
+            return "More samples cannot be sized: no effect observed (equal, or constant, values)"
+        return f"About {self.needed} {unit} per group would decide it (80 % power)"
 
 
 def _fmt(v) -> str:
-    return "never" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:g}"
+    return "never" if v is None or (isinstance(v, float) and (math.isnan(v) or math.isinf(v))) else f"{v:g}"
+
+
+def _num(v: float, digits: int = 2) -> str:
+    if v is None or math.isnan(v):
+        return "n/a"
+    if math.isinf(v):
+        return "never" if v > 0 else "-inf"
+    return f"{v:.{digits}f}"
+
+
+def _interval(iv: st.Interval, digits: int = 2, scale: float = 1.0) -> str:
+    if not iv.defined:
+        return "CI undefined"
+    return f"[{_num(scale * iv.lo, digits)}, {_num(scale * iv.hi, digits)}]"
+
+
+@dataclass
+class Comparison:
+    """One directional comparison: mean(a) is ``alternative`` ("less", "greater") than mean(b)."""
+
+    name: str
+    a: np.ndarray
+    b: np.ndarray
+    alternative: str
+    paper_d: float | None = None
+    paired: bool = False
+
+    def run(self) -> dict:
+        a, b = np.asarray(self.a, dtype=float), np.asarray(self.b, dtype=float)
+        other = "greater" if self.alternative == "less" else "less"
+        if self.paired:
+            d = a - b
+            p, q = st.sign_flip_test(d, self.alternative), st.sign_flip_test(d, other)
+            iv = st.paired_difference(d)
+            eff = float(d.mean() / d.std(ddof=1)) if len(d) > 1 and d.std(ddof=1) > 0 else float("nan")
+        else:
+            p, q = st.permutation_test(a, b, self.alternative), st.permutation_test(a, b, other)
+            iv = st.difference(a, b)
+            eff = st.cohens_d(a, b)
+        sizes = [abs(x) for x in (eff, self.paper_d) if x is not None and not math.isnan(x)]
+        needed = st.runs_needed(max(sizes), paired=self.paired) if sizes else None
+        if needed is not None and needed <= min(len(a), len(b)):
+            # the paper's larger effect asks for fewer samples than we have: the observed effect decides
+            needed = st.runs_needed(abs(eff), paired=self.paired) if not math.isnan(eff) else None
+        return {"p": p, "p_other": q, "diff": iv, "d": eff, "needed": needed}
+
+
+def _ordering_claim(key: str, text: str, comparisons: list[Comparison], unit: str, note: str = "") -> Claim:
+    """Every comparison must hold (intersection-union: each one-sided test at alpha); the claim is
+    contradicted when one is significant the other way (at alpha / m, m comparisons)."""
+    results = [c.run() for c in comparisons]
+    m, alpha = len(results), st.ALPHA
+    if all(r["p"] < alpha for r in results):
+        status = REPRODUCED
+    elif any(r["p_other"] < alpha / m for r in results):
+        status = CONTRADICTED
+    else:
+        status = UNDECIDED
+    open_ = [r["needed"] for r in results if r["p"] >= alpha]
+    needed = None if not open_ or any(n is None for n in open_) else max(open_)
+    n = min(min(len(c.a), len(c.b)) for c in comparisons)
+    kind = "paired sign-flip test" if comparisons[0].paired else "permutation test of Welch's t"
+    ours = "; ".join(f"{c.name}: {_num(np.mean(c.a))} vs {_num(np.mean(c.b))}" for c in comparisons)
+    ci = "; ".join(f"{c.name.split(':')[0]} diff {_num(r['diff'].estimate)} {_interval(r['diff'])}"
+                   for c, r in zip(comparisons, results))
+    test = (f"one-sided {kind} per comparison, p = " + ", ".join(_p(r["p"]) for r in results)
+            + (f" (all < {alpha:g} to reproduce; the other way < {alpha / m:.3g} contradicts)" if m > 1 else ""))
+    return Claim(text, status, ours + (f" ({note})" if note else ""), key, n, unit, ci, test, needed)
+
+
+def _value_claim(key: str, text: str, iv: st.Interval, paper: float, low: float, high: float, unit: str,
+                 name: str, digits: int = 2, ours: str = "", scale: float = 1.0,
+                 how: str = f"bootstrap CI ({st.RESAMPLES} resamples)") -> Claim:
+    """The paper's value against the CI: contradicted when outside it; reproduced when inside it
+    and the CI lies within the declared tolerance [low, high] around it; else undecided."""
+    if not iv.defined:
+        status = UNDECIDED
+    elif not iv.contains(paper):
+        status = CONTRADICTED
+    elif low <= iv.lo and iv.hi <= high:
+        status = REPRODUCED
+    else:
+        status = UNDECIDED
+    needed = st.runs_to_decide_value(iv, paper, min(paper - low, high - paper)) if status == UNDECIDED else None
+    ci = f"{name} {_num(scale * iv.estimate, digits)} {_interval(iv, digits, scale)} (paper {_num(scale * paper, digits)})"
+    test = (f"{how}: the paper's value outside it contradicts; inside it, with "
+            f"the CI within [{_num(scale * low, digits)}, {_num(scale * high, digits)}], reproduces")
+    return Claim(text, status, ours or ci, key, iv.n, unit, ci, test, needed)
+
+
+def _p(p: float) -> str:
+    return "n/a" if p is None or math.isnan(p) else (f"{p:.3f}" if p >= 0.001 else "< 0.001")
+
+
+def table2_episodes(c: Configuration, window: tuple[int, int], per_row: bool = True) -> pd.DataFrame:
+    """The episodes a Table 2 row is the mean of: the best run's test episodes in the window, or
+    (a ``learning`` row of the per-row table) the best run's final training window."""
+    if per_row and c.table2_row == "learning":
+        if c.train.empty:
+            return c.train
+        late = c.train[c.train["episode"] >= th.final_window(c.episodes)[0]]
+        per_run = late.groupby("run")[["reward_x", "reward_y", "reward_theta"]].mean().sum(axis=1)
+        return late[late["run"] == per_run.idxmax()]
+    lo, hi = window
+    return c.test[(c.test["episode"] >= lo) & (c.test["episode"] <= hi)]
+
+
+def _paper_d(a: str, b: str, column: str) -> float | None:
+    ref = reference.table2().set_index("method")
+    if a not in ref.index or b not in ref.index:
+        return None
+    col = "t_dp" if column == "t_dp" else "pct_t_fs"
+    return st.paper_d(ref.loc[a, f"{col}_s" if col == "t_dp" else col], ref.loc[a, f"{col}_sd"],
+                      ref.loc[b, f"{col}_s" if col == "t_dp" else col], ref.loc[b, f"{col}_sd"])
 
 
 def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.DataFrame, settings: Settings,
            direction: str) -> list[Claim]:
+    """Every claim of the paper's section 6 as a hypothesis on run-level values (or, for Table 2's
+    claims, on the test episodes of each best run), with its verdict."""
     out: list[Claim] = []
-    t2 = table.set_index("method") if len(table) else pd.DataFrame()
-    tr = training.set_index("method") if len(training) else pd.DataFrame()
-
-    def tested(label: str) -> bool:
-        return label in t2.index
-
     paper = reference.CLAIMS
+    tested = set(table["method"]) if len(table) else set()
+    runs = {c.label: run_level(c.train) for c in configs.values() if len(c.train)}
+
     # DL: asymptote after about 1500 episodes.
+    text = "DL reaches its asymptote after about 1500 episodes"
     dl = best_of(configs, "DL")
-    if dl is not None and dl.episodes >= paper["dl_asymptote"]:
-        at = tr.loc[dl.label, "asymptote"]
-        ok = at is not None and not pd.isna(at) and abs(at - paper["dl_asymptote"]) <= ASYMPTOTE_SLACK
-        out.append(Claim("DL reaches its asymptote after about 1500 episodes", _ok(ok),
-                         f"{dl.label}: smoothed F settles (within 10 % of its range) from episode {_fmt(at)}"))
+    if dl is not None and dl.episodes >= paper["dl_asymptote"] and dl.runs >= 2:
+        curves = th.run_curves(dl.train, "fitness")
+        smooth = th.smooth_rows(curves.to_numpy(), settings.smooth)
+        episodes = curves.columns.to_numpy()[curves.shape[1] - smooth.shape[1]:]
+        at = th.settle_episode(th.mean_curve(dl.train, "fitness", settings.smooth))
+        rng = np.random.default_rng(st.SEED)
+        n = len(smooth)
+        draws = rng.integers(0, n, size=(ASYMPTOTE_RESAMPLES, n)) + n * np.arange(ASYMPTOTE_RESAMPLES)[:, None]
+        counts = np.bincount(draws.ravel(), minlength=ASYMPTOTE_RESAMPLES * n).reshape(ASYMPTOTE_RESAMPLES, n)
+        boot = th.settle_episodes(counts @ smooth / n, episodes)
+        lo, hi = st._percentile(boot, st.LEVEL)
+        iv = st.Interval(float("inf") if at is None else float(at), lo, hi, n)
+        p0 = paper["dl_asymptote"]
+        out.append(_value_claim("dl_asymptote", text, iv, p0, p0 - ASYMPTOTE_SLACK, p0 + ASYMPTOTE_SLACK, RUNS,
+                                "settle episode of the mean smoothed F", 0,
+                                f"{dl.label}: smoothed F settles (within 10 % of its range) from episode {_fmt(at)}",
+                                how=f"bootstrap CI over runs ({ASYMPTOTE_RESAMPLES} resamples of the mean curve)"))
     else:
-        out.append(Claim("DL reaches its asymptote after about 1500 episodes", "not checked",
-                         "needs DL runs of at least 1500 episodes"))
+        out.append(Claim(text, NOT_CHECKED, "needs DL runs of at least 1500 episodes", "dl_asymptote"))
 
     # Initializations: DL zeros best; pessimistic -> control, optimistic -> speed; CoSh pess., NASh opt.
     for family, text in (("DL", "DL: zeros is the best of the three initializations"),
                          ("CoSh", "CoSh: pessimistic is the best initialization"),
                          ("NASh", "NASh: optimistic is the best initialization")):
         out.append(_best_init_claim(learned(configs, family), family, text))
-    out.append(_init_tradeoff_claim(learned(configs, "DL"), tr))
+    out.append(_init_tradeoff_claim(learned(configs, "DL"), runs))
 
-    # Time to threshold and its ratios (Figure 5).
+    # Time to threshold, per run, and its ratios (Figure 5).
     picks = {f: best_of(configs, f) for f in FAMILY_ORDER}
+    sign = "<=" if direction == "down" else ">="
     if all(picks.values()):
+        times = {f: {t: th.run_times_to_threshold(c.train, t, direction, settings.smooth).to_numpy()
+                     for t in settings.thresholds} for f, c in picks.items()}
+
+        def reached(t):
+            return ", ".join(f"{f} {int(np.isfinite(times[f][t]).sum())}/{len(times[f][t])} runs, median "
+                             f"{_fmt(float(np.median(times[f][t])))}" for f in FAMILY_ORDER)
+
         for t in settings.thresholds:
-            key = f"reach_{t:g}"
-            e = {f: tr.loc[c.label, key] for f, c in picks.items()}
-            e = {f: (None if v is None or pd.isna(v) else int(v)) for f, v in e.items()}
-            r_dl, r_cosh = th.ratio(e["NASh"], e["DL"]), th.ratio(e["NASh"], e["CoSh"])
-            ok = (e["NASh"] is not None and _within_factor(r_dl, paper["nash_over_dl"])
-                  and _within_factor(r_cosh, paper["nash_over_cosh"]))
-            lowest = ", ".join(f"{f} {tr.loc[c.label, 'f_lowest']:.3f}" for f, c in picks.items())
-            ours = (f"F {'<=' if direction == 'down' else '>='} {t:g} at episode NASh {_fmt(e['NASh'])}, "
-                    f"DL {_fmt(e['DL'])}, CoSh {_fmt(e['CoSh'])}; NASh/DL {_pct(r_dl)}, NASh/CoSh {_pct(r_cosh)} "
-                    f"(lowest smoothed F: {lowest})")
-            out.append(Claim(f"Threshold F = {t:g}: NASh needs 26.6 % of DL's and 39.5 % of CoSh's episodes to reach "
-                             "it (paper: 331 episodes at F = 0.12)", _ok(ok), ours))
+            if t == paper["threshold"]:
+                iv = st.bootstrap(times["NASh"][t], "median")
+                p0 = paper["nash_episodes"]
+                out.append(_value_claim(f"nash_reach_{t:g}", f"NASh reaches F = {t:g} in {p0} episodes", iv, p0,
+                                        p0 / RATIO_FACTOR, p0 * RATIO_FACTOR, RUNS,
+                                        "median over runs of each run's first episode with smoothed F "
+                                        f"{sign} {t:g}", 0, f"per run: {reached(t)}"))
+            for other, key in (("DL", "nash_over_dl"), ("CoSh", "nash_over_cosh")):
+                iv = st.ratio(times["NASh"][t], times[other][t], "median")
+                p0 = paper[key]
+                out.append(_value_claim(f"{key}_{t:g}", f"Threshold F = {t:g}: NASh needs {100 * p0:.1f} % of "
+                                 f"{other}'s episodes to reach it (paper: at F = {paper['threshold']:g})", iv, p0,
+                                 p0 / RATIO_FACTOR, p0 * RATIO_FACTOR, RUNS,
+                                 "ratio of median times (%)", 1, f"per run: {reached(t)}", scale=100.0))
     else:
         out.append(Claim("NASh reaches the fitness threshold in 331 episodes, 26.6 % of DL's and 39.5 % of CoSh's",
-                         "not checked", "needs trained DL, CoSh and NASh runs"))
+                         NOT_CHECKED, "needs trained DL, CoSh and NASh runs", "nash_over_dl"))
 
-    # Table 2: NASh's t_DP against DL's and CoSh's.
+    # Table 2: NASh's t_DP against DL's and CoSh's: the test episodes of each best run.
     labels = {f: (c.label if c is not None else None) for f, c in picks.items()}
-    if all(labels.values()) and all(tested(v) for v in labels.values()):
-        n, d, c = (t2.loc[labels[f], "t_dp_s"] for f in ("NASh", "DL", "CoSh"))
-        s_dl, s_cosh = 100 * (1 - n / d), 100 * (1 - n / c)
-        ok = (abs(s_dl - paper["nash_shorter_than_dl"]) <= SPEEDUP_POINTS
-              and abs(s_cosh - paper["nash_shorter_than_cosh"]) <= SPEEDUP_POINTS)
-        out.append(Claim("NASh's t_DP is about 18 % shorter than DL's and 15.9 % shorter than CoSh's", _ok(ok),
-                         f"{s_dl:.1f} % shorter than DL's, {s_cosh:.1f} % shorter than CoSh's"))
-    else:
-        out.append(Claim("NASh's t_DP is about 18 % shorter than DL's and 15.9 % shorter than CoSh's", "not checked",
-                         "needs Table 2 rows of DL, CoSh and NASh"))
+    t2_unit_note = "unit: the test episodes of each best run (Table 2), a statement about the tested policies"
+    for other, key in (("DL", "nash_shorter_than_dl"), ("CoSh", "nash_shorter_than_cosh")):
+        text = f"NASh's t_DP (Table 2) is {paper[key]:g} % shorter than {other}'s"
+        if labels["NASh"] in tested and labels[other] in tested:
+            a = table2_episodes(configs[labels["NASh"]], settings.window)["t_dp"].to_numpy()
+            b = table2_episodes(configs[labels[other]], settings.window)["t_dp"].to_numpy()
+            r = st.ratio(a, b)
+            iv = st.Interval(1 - r.estimate, 1 - r.hi, 1 - r.lo, r.n)
+            p0 = paper[key] / 100
+            out.append(_value_claim(key, text, iv, p0, p0 - SPEEDUP_POINTS / 100, p0 + SPEEDUP_POINTS / 100,
+                                    EPISODES, "% shorter, 100 (1 - mean NASh / mean " + other + ")", 1,
+                                    f"{labels['NASh']} {_num(a.mean())} s ({len(a)} episodes), {labels[other]} "
+                                    f"{_num(b.mean())} s ({len(b)} episodes); {t2_unit_note}", scale=100.0))
+        else:
+            out.append(Claim(text, NOT_CHECKED, f"needs Table 2 rows of NASh and {other}", key))
 
-    # D-RL against RL-FLC.
-    text = "D-RL is 9 % faster and commits 10.5 points fewer faults than RL-FLC"
-    if labels["DL"] and tested(labels["DL"]) and tested("RL-FLC"):
-        d, f = t2.loc[labels["DL"]], t2.loc["RL-FLC"]
-        faster, fewer = 100 * (1 - d["t_dp_s"] / f["t_dp_s"]), f["pct_t_fs"] - d["pct_t_fs"]
-        out.append(Claim(text, _ok(faster > 0 and fewer > 0),
-                         f"{labels['DL']} {d['t_dp_s']:.2f} s, {d['pct_t_fs']:.2f} %; RL-FLC {f['t_dp_s']:.2f} s, "
-                         f"{f['pct_t_fs']:.2f} %: {labels['DL']} is {abs(faster):.1f} % "
-                         f"{'faster' if faster > 0 else 'slower'} and commits {abs(fewer):.1f} points "
-                         f"{'fewer' if fewer > 0 else 'more'} faults"))
+    # The method, not the tested policy: every run's final-window t_DP.
+    text = "NASh learns faster dribbling than DL and CoSh (final-window t_DP over all runs)"
+    if all(labels.values()) and all(runs[labels[f]].shape[0] >= 2 for f in FAMILY_ORDER):
+        nash = runs[labels["NASh"]]["t_dp"].to_numpy()
+        out.append(_ordering_claim("nash_fastest", text, [
+            Comparison(f"NASh < {f}: t_DP", nash, runs[labels[f]]["t_dp"].to_numpy(), "less") for f in ("DL", "CoSh")],
+            RUNS, "mean final-window t_DP (s) over runs; the method-level reading of Table 2's ordering"))
     else:
-        out.append(Claim(text, "not checked", "needs Table 2 rows of DL zeros and RL-FLC"))
+        out.append(Claim(text, NOT_CHECKED, "needs DL, CoSh and NASh runs", "nash_fastest"))
 
-    # Sources.
+    # D-RL against RL-FLC (Table 2 rows: the best runs' test episodes).
+    text = "D-RL is faster and commits fewer faults than RL-FLC (paper: 9 % faster, 10.5 points fewer)"
+    if labels["DL"] in tested and "RL-FLC" in tested:
+        d = table2_episodes(configs[labels["DL"]], settings.window)
+        f = table2_episodes(configs["RL-FLC"], settings.window)
+        out.append(_ordering_claim("drl_vs_rlflc", text, [
+            Comparison(f"{labels['DL']} < RL-FLC: {col}", d[col].to_numpy(), f[col].to_numpy(), "less",
+                       _paper_d(labels["DL"], "RL-FLC", col)) for col in ("t_dp", "pct_t_fs")],
+            EPISODES, t2_unit_note))
+    else:
+        out.append(Claim(text, NOT_CHECKED, "needs Table 2 rows of DL zeros and RL-FLC", "drl_vs_rlflc"))
+
+    # Sources (fixed controllers: their test episodes are samples of the controller itself).
     src = {s: f"{s.capitalize()} source" for s in SOURCE_ORDER}
-    if all(tested(v) for v in src.values()):
-        rows = t2.loc[list(src.values())]
-        fast, slow = rows.loc[src["fast"]], rows.loc[src["slow"]]
-        ok = (fast["t_dp_s"] == rows["t_dp_s"].min() and fast["pct_t_fs"] == rows["pct_t_fs"].max()
-              and slow["t_dp_s"] == rows["t_dp_s"].max() and slow["pct_t_fs"] == rows["pct_t_fs"].min())
-        ours = "; ".join(f"{m}: {r['t_dp_s']:.1f} s, {r['pct_t_fs']:.1f} %" for m, r in rows.iterrows())
-        out.append(Claim("Sources: the fast source is the quickest and loses the ball most; the slow source "
-                         "loses it least but is the slowest", _ok(ok), ours))
+    if all(v in tested for v in src.values()):
+        ep = {s: table2_episodes(configs[v], settings.window) for s, v in src.items()}
+
+        def cmp(s, o, col, alt):
+            return Comparison(f"{s} {'<' if alt == 'less' else '>'} {o}: {col}", ep[s][col].to_numpy(),
+                              ep[o][col].to_numpy(), alt, _paper_d(src[s], src[o], col))
+
+        note = "unit: test episodes of each source (a fixed controller)"
+        out.append(_ordering_claim("sources_fast", "Sources: the fast source is the quickest and loses the ball most",
+                                   [cmp("fast", "best", "t_dp", "less"), cmp("fast", "slow", "t_dp", "less"),
+                                    cmp("fast", "best", "pct_t_fs", "greater"),
+                                    cmp("fast", "slow", "pct_t_fs", "greater")], EPISODES, note))
+        out.append(_ordering_claim("sources_slow", "Sources: the slow source is the slowest and loses the ball least",
+                                   [cmp("slow", "best", "t_dp", "greater"), cmp("slow", "fast", "t_dp", "greater"),
+                                    cmp("slow", "best", "pct_t_fs", "less"),
+                                    cmp("slow", "fast", "pct_t_fs", "less")], EPISODES, note))
     else:
-        out.append(Claim("Sources: fast is the quickest and loses the ball most, slow is the slowest and loses it "
-                         "least", "not checked", "needs Table 2 rows of the three sources"))
-    out += _source_quality_claims(configs)
-    out += _reward_claims(configs, settings.smooth)
+        for key, text in (("sources_fast", "Sources: the fast source is the quickest and loses the ball most"),
+                          ("sources_slow", "Sources: the slow source is the slowest and loses the ball least")):
+            out.append(Claim(text, NOT_CHECKED, "needs Table 2 rows of the three sources", key))
+    out += _source_quality_claims(configs, runs)
+    out += _reward_claims(configs, runs, settings.smooth)
     return out
 
 
-def _ok(flag: bool) -> str:
-    return "reproduced" if flag else "not reproduced"
-
-
-def _pct(r: float) -> str:
-    return "n/a" if math.isnan(r) else f"{100 * r:.1f} %"
-
-
-def _within_factor(value: float, target: float) -> bool:
-    return not math.isnan(value) and target / RATIO_FACTOR <= value <= target * RATIO_FACTOR
-
 
 def _best_init_claim(found: list[Configuration], family: str, text: str) -> Claim:
+    key = f"best_init_{family.lower()}"
     inits = {c.q_init for c in found}
     if not set(Q_ORDER) <= inits:
-        return Claim(text, "not checked", f"needs {family} runs with the three initializations")
+        return Claim(text, NOT_CHECKED, f"needs {family} runs with the three initializations", key)
     found = [c for c in found if c.q_init in Q_ORDER]
     if th.curves_identical([c.train for c in found]):
-        return Claim(text, "not reproduced", IDENTICAL_RUNS)
-    scores = {c.q_init: th.reward_score(c.train) for c in found}
-    best = max(scores, key=scores.get)
-    ours = ", ".join(f"{q} {scores[q]:.3f}" for q in Q_ORDER)
-    return Claim(text, _ok(best == PAPER_BEST[family]), f"final-window reward sum: {ours} (best: {best})")
+        return Claim(text, BY_CONSTRUCTION, IDENTICAL_RUNS, key, found[0].runs, RUNS,
+                     test="not tested: every run is the same for the three initializations")
+    score = {c.q_init: run_level(c.train)["reward_sum"].to_numpy() for c in found}
+    best = PAPER_BEST[family]
+    return _ordering_claim(key, text, [Comparison(f"{best} > {q}: reward sum", score[best], score[q], "greater")
+                                       for q in Q_ORDER if q != best], RUNS,
+                           "final-window reward sum, mean over runs")
 
 
-def _init_tradeoff_claim(found: list[Configuration], tr: pd.DataFrame) -> Claim:
+def _init_tradeoff_claim(found: list[Configuration], runs: dict[str, pd.DataFrame]) -> Claim:
     text = "DL: pessimistic favours ball control (lower %t_FS), optimistic favours speed (lower t_DP)"
     by_q = {c.q_init: c for c in found}
     if not set(Q_ORDER) <= set(by_q):
-        return Claim(text, "not checked", "needs DL runs with the three initializations")
+        return Claim(text, NOT_CHECKED, "needs DL runs with the three initializations", "dl_init_tradeoff")
     if th.curves_identical([by_q[q].train for q in Q_ORDER]):
-        return Claim(text, "not reproduced", IDENTICAL_RUNS)
-    v = {q: tr.loc[by_q[q].label] for q in Q_ORDER}
-    pess, opt = v["pessimistic"], v["optimistic"]
-    ok = pess["pct_t_fs"] < opt["pct_t_fs"] and opt["t_dp"] < pess["t_dp"]
-    ours = "; ".join(f"{q}: {v[q]['t_dp']:.1f} s, {v[q]['pct_t_fs']:.1f} %" for q in Q_ORDER)
-    return Claim(text, _ok(ok), f"final-window training values: {ours}")
+        return Claim(text, BY_CONSTRUCTION, IDENTICAL_RUNS, "dl_init_tradeoff", by_q["zeros"].runs, RUNS,
+                     test="not tested: every run is the same for the three initializations")
+    pess, opt = runs[by_q["pessimistic"].label], runs[by_q["optimistic"].label]
+    return _ordering_claim("dl_init_tradeoff", text, [
+        Comparison("pessimistic < optimistic: %t_FS", pess["pct_t_fs"].to_numpy(), opt["pct_t_fs"].to_numpy(), "less"),
+        Comparison("optimistic < pessimistic: t_DP", opt["t_dp"].to_numpy(), pess["t_dp"].to_numpy(), "less")],
+        RUNS, "final-window values, mean over runs")
+
 
 
 def identical_families(configs: dict[str, Configuration]) -> list[str]:
@@ -431,65 +641,80 @@ def invariance_markdown(configs: dict[str, Configuration]) -> list[str]:
     return lines + [""]
 
 
-def _source_quality_claims(configs: dict[str, Configuration]) -> list[Claim]:
+def _source_quality_claims(configs: dict[str, Configuration], runs: dict[str, pd.DataFrame]) -> list[Claim]:
     """Experiment iv, one claim per transfer: with some source other than the best one, the
-    per-run final t_DP or %t_FS differs from the best source's by more than twice the standard
-    error of the difference (so it is not run-to-run noise)."""
+    final-window t_DP or %t_FS over runs differs from the best source's (two-sided permutation
+    tests of Welch's t, Bonferroni over the m comparisons). A difference can be shown, its absence
+    cannot: the claim is reproduced or undecided, never contradicted."""
     out = []
     for family in ("CoSh", "NASh"):
+        key = f"source_quality_{family.lower()}"
         text = f"{family}: the knowledge transfer result depends on the source's quality (experiment iv)"
         by_source: dict[str, Configuration] = {}
         for c in learned(configs, family, source=None):
             if c.q_init == PAPER_BEST[family]:
                 by_source.setdefault(c.source, c)
-        if "best" not in by_source or len(by_source) < 2 or by_source["best"].runs < 2:
-            out.append(Claim(text, "not checked", f"needs {family} {PAPER_BEST[family]} runs with the best and "
-                                                  "another source"))
+        if "best" not in by_source or len(by_source) < 2 or any(c.runs < 2 for c in by_source.values()):
+            out.append(Claim(text, NOT_CHECKED, f"needs {family} {PAPER_BEST[family]} runs with the best and "
+                                                "another source", key))
             continue
-        parts, differs = [], False
-        ref = by_source["best"].train
-        for s in sorted(by_source, key=lambda s: SOURCE_ORDER.index(s) if s in SOURCE_ORDER else 9):
-            c = by_source[s]
-            vals = [f"{s} {th.final_value(c.train, 't_dp'):.1f} s, {th.final_value(c.train, 'pct_t_fs'):.1f} %"]
-            if s != "best":
-                for col in ("t_dp", "pct_t_fs"):
-                    z = th.difference_in_se(c.train, ref, col)
-                    differs |= abs(z) > 2
-                    vals.append(f"{col} {z:+.1f} SE")
-            parts.append(" ".join(vals[:1]) + (f" ({', '.join(vals[1:])} from best)" if len(vals) > 1 else ""))
-        out.append(Claim(text, _ok(differs), "final-window training values: " + "; ".join(parts)))
+        ref = runs[by_source["best"].label]
+        others = sorted((s for s in by_source if s != "best"),
+                        key=lambda s: SOURCE_ORDER.index(s) if s in SOURCE_ORDER else 9)
+        results = []
+        for s in others:
+            r = runs[by_source[s].label]
+            for col in ("t_dp", "pct_t_fs"):
+                a, b = r[col].to_numpy(), ref[col].to_numpy()
+                p = min(1.0, 2 * min(st.permutation_test(a, b, "less"), st.permutation_test(a, b, "greater")))
+                results.append((s, col, p, st.difference(a, b), st.cohens_d(a, b)))
+        m = len(results)
+        level = st.ALPHA / m
+        status = REPRODUCED if any(p < level for *_, p, _, _ in results) else UNDECIDED
+        sizes = [abs(d) for *_, d in results if not math.isnan(d)]
+        needed = None
+        if status == UNDECIDED and sizes and max(sizes) > 0:
+            needed = st.runs_needed(max(sizes), alpha=level / 2)
+        ours = "; ".join(f"{s} source {col} {_num(float(runs[by_source[s].label][col].mean()))} vs best "
+                         f"{_num(float(ref[col].mean()))}" for s, col, *_ in results)
+        ci = "; ".join(f"{s} - best {col} {_num(iv.estimate)} {_interval(iv)}" for s, col, _, iv, _ in results)
+        test = (f"two-sided permutation tests of Welch's t, p = {', '.join(_p(p) for *_, p, _, _ in results)} "
+                f"(any < {level:.3g}, Bonferroni over {m}, reproduces; no difference cannot contradict)")
+        out.append(Claim(text, status, "final-window values over runs: " + ours, key,
+                         min(c.runs for c in by_source.values()), RUNS, ci, test, needed))
     return out
 
 
-def _reward_claims(configs: dict[str, Configuration], smooth: int) -> list[Claim]:
-    """Figure 5's mean-reward remarks (section 6)."""
+def _reward_claims(configs: dict[str, Configuration], runs: dict[str, pd.DataFrame], smooth: int) -> list[Claim]:
+    """Figure 5's mean-reward remarks (section 6), on every run's final-window mean reward."""
     picks = {f: best_of(configs, f) for f in FAMILY_ORDER}
-    if not all(picks.values()):
+    if not all(picks.values()) or any(c.runs < 2 for c in picks.values()):
         return [Claim("Mean rewards of Figure 5 (NASh highest for Agent_x, DL highest for Agent_y and Agent_θ)",
-                      "not checked", "needs trained DL, CoSh and NASh runs")]
-    final = {f: {col: th.final_value(c.train, col) for col in ("reward_x", "reward_y", "reward_theta")}
-             for f, c in picks.items()}
+                      NOT_CHECKED, "needs trained DL, CoSh and NASh runs (at least 2 each)", "rewards")]
+    v = {f: runs[c.label] for f, c in picks.items()}
 
-    def ranking(col: str) -> str:
-        return ", ".join(f"{f} {final[f][col]:.2f}" for f in FAMILY_ORDER)
+    def cmp(a, b, col):
+        return Comparison(f"{a} > {b}: {col}", v[a][col].to_numpy(), v[b][col].to_numpy(), "greater")
 
-    out = []
-    x = {f: final[f]["reward_x"] for f in FAMILY_ORDER}
-    out.append(Claim("NASh has the highest final mean reward of Agent_x and DL the lowest",
-                     _ok(max(x, key=x.get) == "NASh" and min(x, key=x.get) == "DL"), ranking("reward_x")))
+    out = [_ordering_claim("reward_x", "NASh has the highest final mean reward of Agent_x and DL the lowest",
+                           [cmp("NASh", "CoSh", "reward_x"), cmp("CoSh", "DL", "reward_x")], RUNS,
+                           "final-window mean reward over runs")]
     for col, agent in (("reward_y", "Agent_y"), ("reward_theta", "Agent_θ")):
-        v = {f: final[f][col] for f in FAMILY_ORDER}
-        out.append(Claim(f"DL has the highest final mean reward of {agent} and NASh the lowest",
-                         _ok(max(v, key=v.get) == "DL" and min(v, key=v.get) == "NASh"), ranking(col)))
-    early, late = [], []
+        out.append(_ordering_claim(col, f"DL has the highest final mean reward of {agent} and NASh the lowest",
+                                   [cmp("DL", "CoSh", col), cmp("CoSh", "NASh", col)], RUNS,
+                                   "final-window mean reward over runs"))
+    early_n = max(1, smooth // 10)
+    comparisons = []
     for f in ("CoSh", "NASh"):
+        train = picks[f].train
+        early = train[train["episode"] <= early_n].groupby("run")[["reward_y", "reward_theta"]].mean()
         for col in ("reward_y", "reward_theta"):
-            curve = th.mean_curve(picks[f].train, col, 1)
-            first = float(curve.iloc[: max(1, smooth // 10)].mean())
-            early.append(f"{f} {col} {first:.2f} -> {final[f][col]:.2f}")
-            late.append(final[f][col] < first)
-    out.append(Claim("With transfer, the early mean rewards of Agent_y and Agent_θ are the highest and end lower "
-                     "than they started", _ok(all(late)), "first episodes -> final window: " + "; ".join(early)))
+            late = v[f][col].reindex(early.index)
+            comparisons.append(Comparison(f"{f} {col} final < first {early_n} episodes", late.to_numpy(),
+                                          early[col].to_numpy(), "less", paired=True))
+    out.append(_ordering_claim("transfer_rewards_fall", "With transfer, the early mean rewards of Agent_y and Agent_θ "
+                               "are the highest and end lower than they started", comparisons, RUNS,
+                               "per run: final-window mean against the mean of the first episodes"))
     return out
 
 
@@ -579,6 +804,47 @@ def draw(configs: dict[str, Configuration], out_dir: Path, settings: Settings) -
 
 
 # -- the report ----------------------------------------------------------------------------------
+def _pct(r: float) -> str:
+    return "n/a" if math.isnan(r) else f"{100 * r:.1f} %"
+
+
+def _cell(r, m: str, digits: int) -> str:
+    """mean ± SE [95 % CI] of a run-level measure."""
+    se = "" if pd.isna(r[f"{m}_se"]) else f" ± {r[f'{m}_se']:.{digits}f}"
+    ci = "" if pd.isna(r[f"{m}_lo"]) else f" [{r[f'{m}_lo']:.{digits}f}, {r[f'{m}_hi']:.{digits}f}]"
+    return f"{r[m]:.{digits}f}{se}{ci}"
+
+
+STATISTICS_NOTE = (
+    "Every mean over runs rests on run-level values (each run's mean over its final window) and is given as "
+    "mean ± SE [95 % CI]: the percentile bootstrap over runs, {resamples} resamples, seed {seed}. With 5 runs "
+    "such an interval is narrow (it covers the true mean about 88 % of the time for normal data).")
+
+
+def claims_markdown(claim_list: list[Claim]) -> list[str]:
+    """The claims as a table (verdict, N, statistic and CI, test), then the details of each."""
+    lines = ["| Claim | Verdict | N per group | Statistic [95 % CI] (paper) | Test |", "|---|---|---|---|---|"]
+    for c in claim_list:
+        n = "" if c.n is None else f"{c.n} {'runs' if c.unit == RUNS else 'episodes'}"
+        lines.append(f"| {c.text} | **{c.verdict}** | {n} | {c.ci or '—'} | {c.test or '—'} |")
+    lines += ["", "Details:", ""]
+    for c in claim_list:
+        extra = f" {c.needed_text}." if c.needed_text else ""
+        lines.append(f"- **{c.verdict}**: {c.text}. Ours: {c.ours}.{extra}")
+    counts: dict[str, int] = {}
+    for c in claim_list:
+        counts[c.status] = counts.get(c.status, 0) + 1
+    lines += ["", "Verdicts: " + ", ".join(f"{k} {v}" for k, v in counts.items()) + ".", ""]
+    return lines
+
+
+def claims_frame(claim_list: list[Claim]) -> pd.DataFrame:
+    """The claims as a table (claims.csv)."""
+    return pd.DataFrame([{"key": c.key, "claim": c.text, "status": c.status, "verdict": c.verdict, "n": c.n,
+                          "unit": c.unit, "statistic_ci": c.ci, "test": c.test, "needed": c.needed, "ours": c.ours}
+                         for c in claim_list])
+
+
 def summary_markdown(configs, table, training, claim_list, settings: Settings, direction: str,
                      sweep_name: str) -> str:
     lines = [f"# Summary of {sweep_name}", ""]
@@ -589,11 +855,12 @@ def summary_markdown(configs, table, training, claim_list, settings: Settings, d
                     if trained else "") + ".")
     lines.append("")
     if len(training):
-        lines += ["## Training (mean over runs of each run's mean over its final window, episodes ceil(0.7 K)..K)", "",
-                  "| Method | t_DP (s) | %t_FS | reward sum | F |", "|---|---|---|---|---|"]
+        lines += ["## Training (each run's mean over its final window, episodes ceil(0.7 K)..K; over runs)", "",
+                  STATISTICS_NOTE.format(resamples=st.RESAMPLES, seed=st.SEED), "",
+                  "| Method | N runs | t_DP (s) | %t_FS | reward sum | F |", "|---|---|---|---|---|---|"]
         for _, r in training.iterrows():
-            lines.append(f"| {r['method']} | {r['t_dp']:.2f} | {r['pct_t_fs']:.2f} | {r['reward_sum']:.3f} | "
-                         f"{r['fitness']:.3f} |")
+            lines.append(f"| {r['method']} | {r['runs']} | {_cell(r, 't_dp', 2)} | {_cell(r, 'pct_t_fs', 2)} | "
+                         f"{_cell(r, 'reward_sum', 3)} | {_cell(r, 'fitness', 3)} |")
         lines.append("")
         sign = "<=" if direction in ("down", None) else ">="
         first, last = training["f_first"].mean(), training["f_last"].mean()
@@ -618,11 +885,25 @@ def summary_markdown(configs, table, training, claim_list, settings: Settings, d
                                for t in settings.thresholds)
             lines.append(f"| {r['method']} | {r['f_first']:.3f} | {r['f_last']:.3f} | {r['f_lowest']:.3f} | {reach} | "
                          f"{_fmt(None if pd.isna(r['asymptote']) else int(r['asymptote']))} |")
+        lines += ["", f"Per run: each run's own first episode with smoothed F {sign} the threshold (same window). "
+                  "A run that never reaches it within its episodes is counted as \"never\" (+inf): the median "
+                  "over runs and its percentile-bootstrap CI order it after every finite time, and are \"never\" "
+                  "when half the runs (or the resampled half) never reach it.", "",
+                  "| Method | N runs | " + " | ".join(f"F {sign} {t:g}: runs reaching, median [95 % CI]"
+                                                     for t in settings.thresholds) + " |",
+                  "|---|---|" + "---|" * len(settings.thresholds)]
+        for _, r in training.iterrows():
+            cells = []
+            for t in settings.thresholds:
+                med, lo, hi = (r[f"reach_{k}_{t:g}"] for k in ("median", "lo", "hi"))
+                cells.append(f"{r[f'reach_runs_{t:g}']}/{r['runs']}, {_num(med, 0)} [{_num(lo, 0)}, {_num(hi, 0)}]")
+            lines.append(f"| {r['method']} | {r['runs']} | " + " | ".join(cells) + " |")
         lines.append("")
         picks = {f: best_of(configs, f) for f in FAMILY_ORDER}
         if picks["NASh"] and (picks["DL"] or picks["CoSh"]):
             tr = training.set_index("method")
-            lines += ["Ratios of the time to threshold (paper: NASh/DL 26.6 %, NASh/CoSh 39.5 %, at F = 0.12):", ""]
+            lines += ["Ratios of the mean curves' time to threshold (paper: NASh/DL 26.6 %, NASh/CoSh 39.5 %, at "
+                      "F = 0.12; the claims below use the per-run times):", ""]
             for t in settings.thresholds:
                 e = {f: (None if c is None or pd.isna(tr.loc[c.label, f"reach_{t:g}"])
                          else int(tr.loc[c.label, f"reach_{t:g}"])) for f, c in picks.items()}
@@ -637,13 +918,27 @@ def summary_markdown(configs, table, training, claim_list, settings: Settings, d
                   f"{settings.window[0]}..{settings.window[1]}, `table2.csv`).", ""]
     if claim_list:
         lines += ["## Claims of the paper (section 6)", "",
-                  f"Declared tolerances: ratios within a factor {RATIO_FACTOR:g} of the paper's; the DL asymptote "
-                  f"within 1500 ± {ASYMPTOTE_SLACK} episodes; t_DP reductions within {SPEEDUP_POINTS:g} points of "
-                  "the paper's; a source changes a transfer's result when the final t_DP or %t_FS moves by more "
-                  "than 2 standard errors; orderings must hold exactly.", ""]
-        for c in claim_list:
-            lines.append(f"- **{c.status}**: {c.text}. Ours: {c.ours}.")
-        lines.append("")
+                  "Each claim is a hypothesis with a declared statistic and test (also in `claims.csv`). "
+                  f"Orderings: one-sided permutation tests of Welch's t at alpha = {st.ALPHA:g} ({st.RESAMPLES} "
+                  "random relabellings, or all of them when fewer), every comparison of a claim significant in the "
+                  "paper's direction to reproduce it, one significant the other way (at alpha / m) to contradict it. "
+                  "Values and ratios: the percentile-bootstrap CI "
+                  f"({st.RESAMPLES} resamples, seed {st.SEED}) against the paper's value: outside the CI contradicts; "
+                  "inside, reproduces when the CI also lies within the declared tolerance (ratios and times within "
+                  f"a factor {RATIO_FACTOR:g}, t_DP reductions within {SPEEDUP_POINTS:g} points, the DL asymptote "
+                  f"within 1500 ± {ASYMPTOTE_SLACK} episodes), else the data do not decide it. *Undecided with N*: "
+                  "neither; the runs that would decide it are n per group = 2 (z_0.95 + z_0.8)^2 / d^2 (one-sided "
+                  "alpha 0.05, 80 % power, normal approximation) for the larger of the observed Cohen's d and the "
+                  "paper's (from Table 2's means and SDs, where the claim is about Table 2); for a value, the n at "
+                  "which the CI, shrinking as 1/sqrt(n), would exclude the paper's value or fit in the tolerance.", "",
+                  "Units. Claims about the method use every run (each run's final-window mean; N = runs). Claims "
+                  "the paper makes from Table 2 (NASh's shorter t_DP, D-RL against RL-FLC, the sources) use the "
+                  "episodes of each Table 2 row (the best run's test episodes in the window, or for a `learning` "
+                  "row its final training window), as the paper's SDs do: they speak about the one tested policy "
+                  "of each method, not about the method; \"NASh learns faster dribbling\" is the same ordering "
+                  "on all runs. Claims that fail by construction (the Q initializations in the original profile) "
+                  "are not tested.", ""]
+        lines += claims_markdown(claim_list)
     return "\n".join(lines)
 
 
@@ -683,6 +978,9 @@ def report(episodes: pd.DataFrame, out_dir: Path, settings: Settings | None = No
     training = training_table(configs, settings.smooth, settings.thresholds, direction)
     claim_list = claims(configs, table, training, settings, direction)
     text = summary_markdown(configs, table, training, claim_list, settings, measured, out_dir.name)
+    if claim_list:
+        atomic_write_text(out_dir / "claims.csv", claims_frame(claim_list).to_csv(index=False))
+        written["claims"] = out_dir / "claims.csv"
     atomic_write_text(out_dir / "summary.md", text)
     written["summary"] = out_dir / "summary.md"
     return written

@@ -88,7 +88,10 @@ def _percentile(values: np.ndarray, level: float) -> tuple[float, float]:
     if bad.mean() > 1 - level or bad.all():
         return float("nan"), float("nan")
     q = 100 * (1 - level) / 2
-    lo, hi = np.percentile(values[~bad], [q, 100 - q], method="linear")
+    kept = values[~bad]
+    # no interpolation across an infinite value (inf - inf): take order statistics there
+    method = "linear" if np.isfinite(kept).all() else "inverted_cdf"
+    lo, hi = np.percentile(kept, [q, 100 - q], method=method)
     return float(lo), float(hi)
 
 
@@ -138,6 +141,23 @@ def ratio(a, b, statistic: str = "mean", resamples: int = RESAMPLES, level: floa
         ra, rb = _stat(resample(a, resamples, rng), statistic), _stat(resample(b, resamples, rng), statistic)
         lo, hi = _percentile(ra / rb, level)
     return Interval(est, lo, hi, min(len(a), len(b)))
+
+
+def difference(a, b, resamples: int = RESAMPLES, level: float = LEVEL, seed: int = SEED) -> Interval:
+    """mean(a) - mean(b) with the percentile bootstrap CI, a and b resampled independently."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if len(a) == 0 or len(b) == 0:
+        return Interval(float("nan"), float("nan"), float("nan"), min(len(a), len(b)))
+    rng = np.random.default_rng(seed)
+    with np.errstate(invalid="ignore"):
+        d = resample(a, resamples, rng).mean(axis=1) - resample(b, resamples, rng).mean(axis=1)
+        lo, hi = _percentile(d, level)
+    return Interval(float(a.mean() - b.mean()), lo, hi, min(len(a), len(b)))
+
+
+def paired_difference(d, resamples: int = RESAMPLES, level: float = LEVEL, seed: int = SEED) -> Interval:
+    """The mean of paired differences with its percentile bootstrap CI."""
+    return bootstrap(d, "mean", resamples, level, seed)
 
 
 # -- tests ---------------------------------------------------------------------------------------

@@ -115,3 +115,54 @@ def curves_identical(trains: list[pd.DataFrame],
         if o.shape != ref.shape or not np.array_equal(o, ref):
             return False
     return True
+
+
+# -- per run: the run-level values the statistics rest on -----------------------------------------
+def run_values(train: pd.DataFrame, column: str, start: float = FINAL_WINDOW_START) -> pd.Series:
+    """Each run's final value: its mean of ``column`` over its final window (index: run)."""
+    return _final_rows(train, start).groupby("run")[column].mean()
+
+
+def run_curves(train: pd.DataFrame, column: str) -> pd.DataFrame:
+    """The measure as a runs x episodes frame (one row per run)."""
+    return train.pivot_table(index="run", columns="episode", values=column, aggfunc="mean").sort_index(axis=1)
+
+
+def smooth_rows(values: np.ndarray, smooth: int) -> np.ndarray:
+    """Trailing ``smooth``-episode moving average along the last axis, full windows only (as
+    :func:`mean_curve`: column j is episodes j+1..j+smooth); with fewer episodes, all of them."""
+    values = np.asarray(values, dtype=float)
+    w = max(1, min(int(smooth), values.shape[-1]))
+    c = np.cumsum(values, axis=-1)
+    out = c[..., w - 1:].copy()
+    out[..., 1:] -= c[..., : -w]
+    return out / w
+
+
+def run_times_to_threshold(train: pd.DataFrame, threshold: float, direction: str, smooth: int) -> pd.Series:
+    """Each run's time to threshold: the first episode where that run's own smoothed F (trailing
+    ``smooth``-episode window, full windows only) reaches the threshold; +inf when it never does
+    within the episodes run (index: run)."""
+    if direction not in ("down", "up"):
+        raise ValueError(f"direction={direction!r}: expected 'down' or 'up'")
+    curves = run_curves(train, "fitness")
+    s = smooth_rows(curves.to_numpy(), smooth)
+    episodes = curves.columns.to_numpy()[curves.shape[1] - s.shape[1]:]
+    hit = s <= threshold if direction == "down" else s >= threshold
+    first = np.where(hit.any(axis=1), episodes[hit.argmax(axis=1)].astype(float), np.inf)
+    return pd.Series(first, index=curves.index, name=f"reach_{threshold:g}")
+
+
+def settle_episodes(curves: np.ndarray, episodes: np.ndarray, band: float = 0.1) -> np.ndarray:
+    """:func:`settle_episode` of each row of a curves x episodes array at once; +inf where a
+    curve has not settled."""
+    curves = np.asarray(curves, dtype=float)
+    tolerance = band * (curves.max(axis=1) - curves.min(axis=1))
+    outside = np.abs(curves - curves[:, -1:]) > tolerance[:, None]
+    k = curves.shape[1]
+    last_out = k - 1 - outside[:, ::-1].argmax(axis=1)  # last column outside the band
+    at = np.where(outside.any(axis=1), last_out + 1, 0)
+    result = np.full(len(curves), np.inf)
+    ok = at < k
+    result[ok] = np.asarray(episodes)[at[ok]]
+    return result

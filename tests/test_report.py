@@ -202,17 +202,32 @@ def test_identical_initializations_are_reported_not_ranked():
     same = [rows(m, j, t_dp=lambda r, e: 40 + e) for j, m in enumerate(["DL pessimistic", "DL zeros", "DL optimistic"])]
     configs = report.configurations(pd.concat(same))
     claim = report._best_init_claim(report.learned(configs, "DL"), "DL", "DL zeros best")
-    assert claim.status == "not reproduced" and "identical" in claim.ours
+    assert claim.status == "fails by construction" and "identical" in claim.ours and "not tested" in claim.test
     assert report.identical_families(configs) == ["DL"]
     assert "Q + c" in "\n".join(report.invariance_markdown(configs))
 
 
-def test_differing_initializations_are_ranked_by_final_reward_sum():
-    parts = [rows("DL pessimistic", 0, rewards=(0, 0, 0)), rows("DL zeros", 1, rewards=(1, 0, 0)),
-             rows("DL optimistic", 2, rewards=(0, 0, 0.5))]
-    configs = report.configurations(pd.concat(parts))
-    claim = report._best_init_claim(report.learned(configs, "DL"), "DL", "DL zeros best")
-    assert claim.status == "reproduced"
+def _inits(shift, sd, runs=6):
+    """DL's three initializations, reward_x per run = base + shift (zeros only) + sd * noise."""
+    rng = np.random.default_rng(7)
+    parts = []
+    for j, m in enumerate(["DL pessimistic", "DL zeros", "DL optimistic"]):
+        df = rows(m, j, runs=runs, t_dp=lambda r, e, j=j: 40 + e + j)
+        noise = dict(enumerate(rng.normal(0, 1, runs)))
+        df["reward_x"] = (shift if m == "DL zeros" else 0.0) + sd * df["run"].map(noise)
+        parts.append(df)
+    return report.configurations(pd.concat(parts))
+
+
+@pytest.mark.parametrize("shift, sd, status", [(1.0, 0.1, "reproduced"), (-1.0, 0.1, "contradicted"),
+                                               (0.05, 1.0, "undecided")])
+def test_initializations_are_ordered_by_a_permutation_test_on_run_level_reward_sums(shift, sd, status):
+    claim = report._best_init_claim(report.learned(_inits(shift, sd), "DL"), "DL", "DL zeros best")
+    assert claim.status == status
+    assert claim.n == 6 and claim.unit == report.RUNS and "Welch" in claim.test and "diff" in claim.ci
+    if status == "undecided":
+        assert claim.verdict == "undecided with 6 runs"
+        assert claim.needed is not None and claim.needed > 6
 
 
 def test_source_ordering_claim_checks_the_three_sources():
@@ -224,7 +239,8 @@ def test_source_ordering_claim_checks_the_three_sources():
     table = report.table2(configs, settings.window)
     claims = report.claims(configs, table, report.training_table(configs, 50, (0.12,), "down"), settings, "down")
     sources = next(c for c in claims if c.text.startswith("Sources"))
-    assert sources.status == "reproduced"
+    assert sources.status == "reproduced" and sources.unit == report.EPISODES and sources.n == 10
+    assert next(c for c in claims if c.key == "sources_slow").status == "reproduced"
     assert next(c for c in claims if c.text.startswith("D-RL")).status == "not checked"
 
 
@@ -241,16 +257,47 @@ def test_threshold_claim_uses_each_methods_pick():
     assert training.loc["NASh optimistic", "reach_0.25"] == 3
     assert training.loc["DL zeros", "reach_0.25"] == 9
     settings = report.Settings(smooth=1, thresholds=(0.25,))
-    claim = next(c for c in report.claims(configs, pd.DataFrame(), training.reset_index(), settings, direction)
-                 if c.text.startswith("Threshold"))
-    assert "NASh/DL 33.3 %" in claim.ours and "NASh/CoSh 50.0 %" in claim.ours
-    assert claim.status == "reproduced"  # 33 % vs 26.6 % and 50 % vs 39.5 %: within a factor 1.5
+    claims = {c.key: c for c in report.claims(configs, pd.DataFrame(), training.reset_index(), settings, direction)}
+    # Every run alike: each ratio of median per-run times is exact, its CI a point, and not the paper's
+    assert claims["nash_over_dl_0.25"].ci.startswith("ratio of median times (%) 33.3 [33.3, 33.3]")
+    assert claims["nash_over_cosh_0.25"].ci.startswith("ratio of median times (%) 50.0 [50.0, 50.0]")
+    assert claims["nash_over_dl_0.25"].status == claims["nash_over_cosh_0.25"].status == "contradicted"
+
+
+def test_time_to_threshold_per_run_counts_the_runs_that_never_reach_it():
+    # run r reaches F >= 0.25 at episode 3 + 2 r; run 3 never does
+    t_dp = lambda r, e: 0 if (r < 3 and e >= 3 + 2 * r) else 100  # noqa: E731
+    df = rows("NASh optimistic", 0, runs=4, episodes=12, t_dp=t_dp, pct=lambda r, e: 0)
+    times = th.run_times_to_threshold(df, 0.25, "up", smooth=1)
+    assert list(times) == [3.0, 5.0, 7.0, math.inf]
+    training = report.training_table(report.configurations(df), 1, (0.25,), "up").iloc[0]
+    assert training["reach_runs_0.25"] == 3 and training["reach_median_0.25"] == 6.0
+    assert training["reach_lo_0.25"] >= 3.0 and training["reach_hi_0.25"] == math.inf
+
+
+def test_training_table_gives_runs_se_and_a_bootstrap_ci_of_each_mean():
+    df = rows("DL zeros", 0, runs=8, episodes=10, t_dp=lambda r, e: 50.0 + r)
+    r = report.training_table(report.configurations(df), 3, (0.12,), "down").iloc[0]
+    per_run = 50.0 + np.arange(8)
+    assert r["runs"] == 8 and r["t_dp"] == pytest.approx(per_run.mean())
+    assert r["t_dp_se"] == pytest.approx(per_run.std(ddof=1) / math.sqrt(8))
+    assert r["t_dp_lo"] < per_run.mean() < r["t_dp_hi"]
+    again = report.training_table(report.configurations(df), 3, (0.12,), "down").iloc[0]
+    assert (again["t_dp_lo"], again["t_dp_hi"]) == (r["t_dp_lo"], r["t_dp_hi"])  # seeded
+
+
+@pytest.mark.parametrize("lo, hi, status", [(0.25, 0.28, "reproduced"), (0.10, 0.50, "undecided"),
+                                            (0.30, 0.35, "contradicted"), (float("nan"), float("nan"), "undecided")])
+def test_value_claims_hold_the_papers_value_against_the_ci(lo, hi, status):
+    iv = report.st.Interval(0.27, lo, hi, 5)
+    claim = report._value_claim("k", "text", iv, 0.266, 0.266 / 1.5, 0.266 * 1.5, report.RUNS, "ratio")
+    assert claim.status == status
 
 
 def test_report_writes_only_what_the_data_supports(tmp_path):
     df = pd.concat([rows("Fast source", 0, phase="test", runs=1), rows("Slow source", 1, phase="test", runs=1)])
     written = report.report(df, tmp_path, report.Settings(window=(1, 10)))
-    assert set(written) == {"table2", "table2_per_row", "table2_md", "summary"}
+    assert set(written) == {"table2", "table2_per_row", "table2_md", "summary", "claims"}
     assert not list(tmp_path.glob("fig*"))
     assert list(pd.read_csv(tmp_path / "table2.csv")["method"]) == ["Slow source", "Fast source"]
 
@@ -278,7 +325,7 @@ def test_a_sweep_of_other_methods_gets_one_learning_curve(tmp_path):
 def test_without_figures_the_tables_are_still_written(tmp_path):
     parts = [rows("DL zeros", 0), rows("DL zeros", 0, phase="test", runs=1)]
     written = report.report(pd.concat(parts), tmp_path, report.Settings(window=(1, 10)), figures=False)
-    assert set(written) == {"table2", "table2_per_row", "table2_md", "summary"}
+    assert set(written) == {"table2", "table2_per_row", "table2_md", "summary", "claims"}
     assert not list(tmp_path.glob("*.png"))
 
 
