@@ -1,7 +1,9 @@
 """Figures (seaborn): a job's learning curve, and the paper's figures 2-5 from a sweep's table.
 
 Every curve is a trailing moving average within each run; the line is the mean over runs and
-the band one SD over runs. Which configurations go into which figure is decided by
+the band (``band``) either the 95 % bootstrap CI of that mean (``"ci"``, the default: it shows
+whether two mean curves differ) or one SD over runs (``"sd"``: how far single runs spread); each
+figure says which in its title. Which configurations go into which figure is decided by
 :mod:`dribble.report`; the functions here only draw what they are given.
 """
 from __future__ import annotations
@@ -12,8 +14,11 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
+
+from . import stats  # noqa: E402
 
 AXIS_LABELS = {
     "t_dp": "t_DP (s)",
@@ -23,7 +28,9 @@ AXIS_LABELS = {
     "reward_theta": "mean reward, Agent_θ",
     "fitness": "global fitness F",
 }
-# The band (mean +- SD) is cut at what a measure can take.
+BANDS = ("ci", "sd")
+FIGURE_RESAMPLES = 500  # bootstrap resamples of the runs per band (enough for a drawn band; keeps figures fast)
+# The band is cut at what a measure can take.
 LIMITS = {"t_dp": (0.0, None), "pct_t_fs": (0.0, 100.0)}
 # Overlapping lines (identical runs) stay visible when each series has its own dash pattern.
 LINE_STYLES = ("-", "--", ":", "-.")
@@ -37,19 +44,33 @@ def smoothed(df: pd.DataFrame, columns, window: int, by=("method", "run")) -> pd
     return df
 
 
-def band(train: pd.DataFrame, column: str, window: int) -> pd.DataFrame:
-    """Per episode: mean and SD over runs of the runs' moving averages."""
+def band(train: pd.DataFrame, column: str, window: int, kind: str = "ci") -> pd.DataFrame:
+    """Per episode: the mean over runs of the runs' moving averages, and the band around it
+    (``lo``, ``hi``): the 95 % percentile-bootstrap CI of that mean over runs (``"ci"``,
+    :data:`FIGURE_RESAMPLES` resamples of whole runs, seeded) or mean +- one SD over runs (``"sd"``)."""
+    if kind not in BANDS:
+        raise ValueError(f"band={kind!r}: expected one of {BANDS}")
     per_run = train.pivot_table(index="episode", columns="run", values=column, aggfunc="mean").sort_index()
     per_run = per_run.rolling(window, min_periods=1).mean()
-    return pd.DataFrame({"mean": per_run.mean(axis=1), "sd": per_run.std(axis=1, ddof=1).fillna(0.0)})
+    mean = per_run.mean(axis=1)
+    if kind == "sd":
+        sd = per_run.std(axis=1, ddof=1).fillna(0.0)
+        lo, hi = mean - sd, mean + sd
+    else:
+        lo, hi = stats.bootstrap_means(per_run.to_numpy().T, resamples=FIGURE_RESAMPLES)
+    return pd.DataFrame({"mean": mean, "lo": np.asarray(lo), "hi": np.asarray(hi)}, index=per_run.index)
 
 
-def draw_series(ax, train: pd.DataFrame, column: str, window: int, label: str, color, style: str = "-") -> None:
-    b = band(train, column, window)
+def band_caption(kind: str) -> str:
+    return "band = 95 % bootstrap CI of the mean over runs" if kind == "ci" else "band = ± 1 SD over runs"
+
+
+def draw_series(ax, train: pd.DataFrame, column: str, window: int, label: str, color, style: str = "-",
+                kind: str = "ci") -> None:
+    b = band(train, column, window, kind)
     lo, hi = LIMITS.get(column, (None, None))
     ax.plot(b.index, b["mean"], color=color, linestyle=style, linewidth=1.6, label=label)
-    ax.fill_between(b.index, (b["mean"] - b["sd"]).clip(lo, hi), (b["mean"] + b["sd"]).clip(lo, hi),
-                    color=color, alpha=0.15, linewidth=0)
+    ax.fill_between(b.index, b["lo"].clip(lo, hi), b["hi"].clip(lo, hi), color=color, alpha=0.15, linewidth=0)
 
 
 def curves(
@@ -61,6 +82,7 @@ def curves(
     colors: dict[str, object] | None = None,
     hlines: dict[str, list[tuple[float, str]]] | None = None,
     notes: dict[str, str] | None = None,
+    band: str = "ci",
 ) -> Path:
     """A grid of learning curves: one row per measure in ``columns``, one column per panel.
 
@@ -77,7 +99,7 @@ def curves(
             ax = axes[i][j]
             for n, (label, train) in enumerate(series.items()):
                 color = (colors or {}).get(label, palette[n % len(palette)])
-                draw_series(ax, train, column, window, label, color, LINE_STYLES[n % len(LINE_STYLES)])
+                draw_series(ax, train, column, window, label, color, LINE_STYLES[n % len(LINE_STYLES)], band)
             _reference_lines(ax, (hlines or {}).get(column, []))
             if j == 0:
                 ax.set_ylabel(AXIS_LABELS.get(column, column))
@@ -87,7 +109,7 @@ def curves(
                 note = (notes or {}).get(panel)
                 ax.set_title(panel + (f"\n{note}" if note else ""), fontsize=11)
         axes[0][j].legend(loc="best", fontsize=8, framealpha=0.85)
-    fig.suptitle(f"{title}\n({window}-episode moving average; band = SD over runs)", fontsize=12)
+    fig.suptitle(f"{title}\n({window}-episode moving average; {band_caption(band)})", fontsize=12)
     return save(fig, path, pdf=True)
 
 
@@ -100,6 +122,7 @@ def grid(
     colors: dict[str, object] | None = None,
     hlines: dict[str, list[tuple[float, str]]] | None = None,
     ncols: int = 2,
+    band: str = "ci",
 ) -> Path:
     """One axes per measure in ``columns`` (``ncols`` to a row), every series on each."""
     sns.set_theme(style="whitegrid", context="notebook")
@@ -111,7 +134,7 @@ def grid(
     for ax, column in zip(flat, columns):
         for n, (label, train) in enumerate(series.items()):
             color = (colors or {}).get(label, palette[n % len(palette)])
-            draw_series(ax, train, column, window, label, color, LINE_STYLES[n % len(LINE_STYLES)])
+            draw_series(ax, train, column, window, label, color, LINE_STYLES[n % len(LINE_STYLES)], band)
         _reference_lines(ax, (hlines or {}).get(column, []))
         ax.set_ylabel(AXIS_LABELS.get(column, column))
         ax.set_xlabel("episode")
@@ -119,7 +142,7 @@ def grid(
     for ax in flat[len(columns):]:
         ax.set_visible(False)
     flat[0].legend(loc="best", fontsize=8, framealpha=0.85)
-    fig.suptitle(f"{title}\n({window}-episode moving average; band = SD over runs)", fontsize=12)
+    fig.suptitle(f"{title}\n({window}-episode moving average; {band_caption(band)})", fontsize=12)
     return save(fig, path, pdf=True)
 
 
@@ -131,7 +154,7 @@ def _reference_lines(ax, lines: list[tuple[float, str]]) -> None:
                     textcoords="offset points", ha="right", va="top", fontsize=8, color="0.3")
 
 
-def learning_curve(episodes: pd.DataFrame, path: Path, title: str = "", window: int = 50) -> None:
+def learning_curve(episodes: pd.DataFrame, path: Path, title: str = "", window: int = 50, band: str = "ci") -> None:
     """t_DP and %t_FS against episode (moving average), a band over runs."""
     train = episodes[episodes["phase"] == "train"]
     if train.empty:
@@ -142,7 +165,7 @@ def learning_curve(episodes: pd.DataFrame, path: Path, title: str = "", window: 
     palette = sns.color_palette("tab10" if len(series) <= 10 else "husl", len(series))
     for ax, col in zip(axes, ("t_dp", "pct_t_fs")):
         for n, (label, g) in enumerate(series.items()):
-            draw_series(ax, g, col, window, label, palette[n])
+            draw_series(ax, g, col, window, label, palette[n], kind=band)
         ax.set_ylabel(AXIS_LABELS[col])
         ax.set_xlabel("episode")
     if len(series) <= 6:
@@ -151,7 +174,7 @@ def learning_curve(episodes: pd.DataFrame, path: Path, title: str = "", window: 
         handles, labels = axes[0].get_legend_handles_labels()
         fig.legend(handles, labels, loc="outside lower center", ncol=min(4, len(series)), fontsize=8)
         fig.set_figheight(4 + 0.22 * -(-len(series) // 4))
-    fig.suptitle(f"{title}: learning curve ({window}-episode moving average, band = SD over runs)")
+    fig.suptitle(f"{title}: learning curve ({window}-episode moving average, {band_caption(band)})")
     save(fig, path)
 
 

@@ -57,14 +57,16 @@ class Settings:
     smooth: int = 50
     thresholds: tuple[float, ...] = (0.12, 0.20)
     window: tuple[int, int] = (70, 100)
+    band: str = "ci"  # the figures' band: the 95 % bootstrap CI of the mean over runs ("ci") or one SD ("sd")
 
     @classmethod
     def from_config(cls, cfg) -> "Settings":
         d = cls()
-        fit, ev = cfg.get("fitness") or {}, cfg.get("evaluate") or {}
+        fit, ev, rep = cfg.get("fitness") or {}, cfg.get("evaluate") or {}, cfg.get("report") or {}
         return cls(smooth=int(fit.get("smooth", d.smooth)),
                    thresholds=tuple(float(t) for t in fit.get("thresholds", d.thresholds)),
-                   window=tuple(int(w) for w in ev.get("window", d.window)))
+                   window=tuple(int(w) for w in ev.get("window", d.window)),
+                   band=str(rep.get("band", d.band)))
 
     @classmethod
     def for_sweep(cls, sweep_dir: Path) -> "Settings":
@@ -132,11 +134,13 @@ def configurations(episodes: pd.DataFrame) -> dict[str, Configuration]:
             for i in same:
                 labels[i] = f"{method} (job {jobs.at[i, 'job']})"
     out: dict[str, Configuration] = {}
+    parts = dict(tuple(df.groupby(["job", "phase"], sort=False, observed=True)))  # one pass over the table
+    empty = df.iloc[:0]
     for i, row in jobs.iterrows():
-        rows = df[df["job"] == row["job"]]
         out[labels[i]] = Configuration(labels[i], str(row["learner"]), str(row["transfer"]), str(row["q_init"]),
-                                       str(row["source"]), str(row["profile"]), rows[rows["phase"] == "train"],
-                                       rows[rows["phase"] == "test"], str(row.get("table2_row", "test")))
+                                       str(row["source"]), str(row["profile"]),
+                                       parts.get((row["job"], "train"), empty), parts.get((row["job"], "test"), empty),
+                                       str(row.get("table2_row", "test")))
     return out
 
 
@@ -741,7 +745,7 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
         note = identical if th.curves_identical([c.train for c in dl]) else None
         out.append(figures.curves([(name, {c.label: c.train for c in dl})], ["t_dp", "pct_t_fs"],
                                   out_dir / "fig2_dl.png", "Figure 2: learning evolution of the decentralized learners",
-                                  w, _colors(dl, "q_init", Q_COLORS), notes={name: note}))
+                                  w, _colors(dl, "q_init", Q_COLORS), notes={name: note}, band=settings.band))
         drawn |= {c.label for c in dl}
 
     panels, colors, notes = [], {}, {}
@@ -756,7 +760,7 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
     if panels:
         out.append(figures.curves(panels, ["t_dp", "pct_t_fs"], out_dir / "fig3_transfer.png",
                                   "Figure 3: learning evolution of CoSh and NASh (best source)", w, colors,
-                                  notes=notes))
+                                  notes=notes, band=settings.band))
 
     panels, colors = [], {}
     for family in ("CoSh", "NASh"):
@@ -776,7 +780,8 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
             drawn |= {c.label for c in group}
     if panels:
         out.append(figures.curves(panels, ["t_dp", "pct_t_fs"], out_dir / "fig4_sources.png",
-                                  "Figure 4: CoSh and NASh transferring from sources of different quality", w, colors))
+                                  "Figure 4: CoSh and NASh transferring from sources of different quality", w, colors,
+                                  band=settings.band))
 
     picks = [c for c in (best_of(configs, f) for f in FAMILY_ORDER) if c is not None]
     if len(picks) >= 2:  # a comparison of methods
@@ -784,7 +789,7 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
         out.append(figures.grid({c.label: c.train for c in picks}, ["reward_x", "reward_y", "reward_theta", "fitness"],
                                 out_dir / "fig5_best.png",
                                 "Figure 5: the best setting of each method (mean reward per agent, global fitness)",
-                                w, _colors(picks, "family", FAMILY_COLORS), hlines))
+                                w, _colors(picks, "family", FAMILY_COLORS), hlines, band=settings.band))
         drawn |= {c.label for c in picks}
     return out, drawn
 
@@ -798,7 +803,8 @@ def draw(configs: dict[str, Configuration], out_dir: Path, settings: Settings) -
     trained = [c.train.assign(method=c.label) for c in configs.values() if len(c.train)]
     if any(c.label not in drawn for c in configs.values() if len(c.train)):
         # Configurations none of the paper's figures shows (other learners, simulators): every curve in one.
-        learning_curve(pd.concat(trained), out_dir / "learning_curve.png", title=out_dir.name, window=settings.smooth)
+        learning_curve(pd.concat(trained), out_dir / "learning_curve.png", title=out_dir.name, window=settings.smooth,
+                       band=settings.band)
         written["learning_curve"] = out_dir / "learning_curve.png"
     return written
 

@@ -125,7 +125,10 @@ def run_values(train: pd.DataFrame, column: str, start: float = FINAL_WINDOW_STA
 
 def run_curves(train: pd.DataFrame, column: str) -> pd.DataFrame:
     """The measure as a runs x episodes frame (one row per run)."""
-    return train.pivot_table(index="run", columns="episode", values=column, aggfunc="mean").sort_index(axis=1)
+    try:
+        return train.pivot(index="run", columns="episode", values=column).sort_index(axis=1)
+    except ValueError:  # repeated (run, episode) rows: their mean
+        return train.pivot_table(index="run", columns="episode", values=column, aggfunc="mean").sort_index(axis=1)
 
 
 def smooth_rows(values: np.ndarray, smooth: int) -> np.ndarray:

@@ -1,0 +1,125 @@
+"""Claim verdicts on a synthetic paper sweep with known effects: more runs decide more claims."""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from dribble import report
+
+# label -> (learner, transfer, q_init, source, final t_DP, %t_FS, rewards x, y, theta); run SDs below
+METHODS = {
+    "DL pessimistic": ("decentralized", "none", "pessimistic", "best", 60, 20, -0.8, 0.55, 0.25),
+    "DL zeros": ("decentralized", "none", "zeros", "best", 58, 18, -0.5, 0.60, 0.30),
+    "DL optimistic": ("decentralized", "none", "optimistic", "best", 56, 24, -0.8, 0.55, 0.25),
+    "CoSh pessimistic": ("decentralized", "cosh", "pessimistic", "best", 56, 8, 0.3, 0.58, 0.28),
+    "CoSh zeros": ("decentralized", "cosh", "zeros", "best", 57, 9, -0.2, 0.55, 0.25),
+    "CoSh optimistic": ("decentralized", "cosh", "optimistic", "best", 57, 9, -0.2, 0.55, 0.25),
+    "NASh pessimistic": ("decentralized", "nash", "pessimistic", "best", 50, 3, 0.1, 0.50, 0.20),
+    "NASh zeros": ("decentralized", "nash", "zeros", "best", 50, 3, 0.1, 0.50, 0.20),
+    "NASh optimistic": ("decentralized", "nash", "optimistic", "best", 48, 2, 0.7, 0.56, 0.26),
+    "CoSh pessimistic (fast source)": ("decentralized", "cosh", "pessimistic", "fast", 52, 18, -0.3, 0.5, 0.2),
+    "NASh optimistic (fast source)": ("decentralized", "nash", "optimistic", "fast", 58, 5, 0.2, 0.5, 0.2),
+    "Best source": ("source_only", "none", "zeros", "best", 60, 7, 0, 0, 0),
+    "Fast source": ("source_only", "none", "zeros", "fast", 41, 90, 0, 0, 0),
+    "Slow source": ("source_only", "none", "zeros", "slow", 94, 0.2, 0, 0, 0),
+    "RL-FLC": ("rl_flc", "none", "zeros", "best", 62, 14, 0, 0, 0),
+}
+TAU = {"none": 500.0, "cosh": 250.0, "nash": 120.0}
+
+
+def paper_sweep(runs: int, episodes: int, seed: int = 0) -> pd.DataFrame:
+    """A sweep table shaped like ``experiment=paper``'s: learning curves that approach each
+    method's final values (run-to-run SD 6 s, 6 points, 0.3 reward), and 100 test episodes."""
+    rng = np.random.default_rng(seed)
+    e = np.arange(1, episodes + 1, dtype=float)
+    parts = []
+    for job, (label, (learner, transfer, q, src, t_dp, pct, rx, ry, rt)) in enumerate(METHODS.items()):
+        base = {"job": job, "method": label, "experiment": "paper", "profile": "original", "simulator": "kinematic",
+                "learner": learner, "q_init": q, "transfer": transfer, "source": src, "seed": 0, "noise": 0.1,
+                "table2_row": "test"}
+        learns = learner != "source_only"
+        if learns:
+            shape = np.exp(-e / (TAU.get(transfer, 200.0) * episodes / 2000))[None, :]  # the paper's pace, scaled to K
+            cols = {}
+            for name, final, start, run_sd, ep_sd in (("t_dp", t_dp, 5.0, 6.0, 4.0), ("pct_t_fs", pct, 60.0, 6.0, 5.0),
+                                                      ("reward_x", rx, -1.5, 0.3, 0.2),
+                                                      ("reward_y", ry, 1.2 if transfer != "none" else 0.0, 0.3, 0.2),
+                                                      ("reward_theta", rt, 1.5 if transfer != "none" else -0.5, 0.3, 0.2)):
+                target = final + run_sd * rng.normal(size=(runs, 1))
+                cols[name] = target + (start - target) * shape + ep_sd * rng.normal(size=(runs, episodes))
+            cols["t_dp"] = np.clip(cols["t_dp"], 1.0, None)
+            cols["pct_t_fs"] = np.clip(cols["pct_t_fs"], 0.0, 100.0)
+            train = pd.DataFrame({k: v.ravel() for k, v in cols.items()})
+            train["run"] = np.repeat(np.arange(runs), episodes)
+            train["episode"] = np.tile(np.arange(1, episodes + 1), runs)
+            parts.append(train.assign(phase="train", **base))
+        test = pd.DataFrame({"t_dp": np.clip(t_dp + 1.5 * rng.normal(size=100), 1, None),
+                             "pct_t_fs": np.clip(pct + 2.0 * rng.normal(size=100), 0, 100),
+                             "reward_x": 0.0, "reward_y": 0.0, "reward_theta": 0.0,
+                             "run": 0, "episode": np.arange(1, 101)})
+        parts.append(test.assign(phase="test", **base))
+    df = pd.concat(parts, ignore_index=True)
+    df["fitness"] = 0.5 * ((1 - df["t_dp"] / 100) + df["pct_t_fs"] / 100)
+    df["steps"] = (df["t_dp"] * 7.5).astype(np.int64)
+    df["termination"] = "goal"
+    return df
+
+
+def verdicts(df: pd.DataFrame) -> dict[str, report.Claim]:
+    settings = report.Settings(smooth=20, thresholds=(0.12, 0.30))
+    configs = report.configurations(df)
+    table = report.table2(configs, settings.window, per_row=True)
+    direction = report.fitness_direction(configs, settings.smooth) or "down"
+    training = report.training_table(configs, settings.smooth, settings.thresholds, direction)
+    return {c.key: c for c in report.claims(configs, table, training, settings, direction)}
+
+
+@pytest.fixture(scope="module")
+def many():
+    return verdicts(paper_sweep(runs=100, episodes=300))
+
+
+@pytest.fixture(scope="module")
+def few():
+    return verdicts(paper_sweep(runs=5, episodes=300))
+
+
+def test_every_claim_has_a_verdict_n_ci_and_test(many):
+    assert len(many) >= 20
+    for c in many.values():
+        assert c.status in ("reproduced", "contradicted", "undecided", "fails by construction", "not checked")
+        if c.status in ("reproduced", "contradicted", "undecided"):
+            assert c.n and c.ci and c.test, c.key
+    assert many["dl_asymptote"].status == "not checked"  # 300 episodes: fewer than the paper's 1500
+
+
+def test_a_hundred_runs_decide_the_orderings_the_data_were_built_with(many):
+    for key in ("best_init_dl", "best_init_nash", "nash_fastest", "reward_x", "transfer_rewards_fall",
+                "source_quality_nash", "sources_fast", "sources_slow"):
+        assert many[key].status == "reproduced", (key, many[key].ci, many[key].test)
+    assert many["best_init_cosh"].status == "reproduced"
+    assert many["dl_init_tradeoff"].status == "reproduced"
+    assert many["drl_vs_rlflc"].status == "contradicted"  # built with DL zeros faulting more than RL-FLC
+    assert all(c.n == 100 for c in many.values() if c.unit == report.RUNS and c.n)
+
+
+def test_five_runs_leave_several_claims_undecided(few, many):
+    undecided = [k for k, c in few.items() if c.status == "undecided"]
+    assert len(undecided) >= 3
+    assert len(undecided) > sum(c.status == "undecided" for c in many.values())
+    for k in undecided:
+        assert few[k].verdict.startswith("undecided with 5 runs") or few[k].unit == report.EPISODES
+    sized = [few[k] for k in undecided if few[k].needed is not None]
+    assert sized and all(c.needed > 5 for c in sized if c.unit == report.RUNS)
+
+
+def test_summary_lists_every_claim_with_verdict_n_ci_and_test(tmp_path):
+    df = paper_sweep(runs=5, episodes=120)
+    report.report(df, tmp_path, report.Settings(smooth=20, thresholds=(0.3,)), figures=False)
+    text = (tmp_path / "summary.md").read_text()
+    assert "| Claim | Verdict | N per group | Statistic [95 % CI] (paper) | Test |" in text
+    assert "undecided with 5 runs" in text and "mean ± SE [95 % CI]" in text
+    claims = pd.read_csv(tmp_path / "claims.csv")
+    assert {"key", "status", "verdict", "n", "statistic_ci", "test", "needed"} <= set(claims.columns)
+    assert len(claims) == sum(line.startswith("- **") for line in text.splitlines())
