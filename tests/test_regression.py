@@ -3,7 +3,7 @@
 Deselected by default (pyproject's addopts); run with ``pytest -m regression``. The sweep trains
 5 runs of 2000 episodes for each learning method into a fresh store (under two minutes on one core),
 then every Table 2 row is held against the paper within the band declared for it below, and the
-paper's claims our model reproduces are checked on the same sweep.
+report's verdict on each claim of the paper is checked on the same sweep.
 
 Results depend only on (seed, run), so a failure here means the model or the pipeline changed.
 Rows our model is known not to reproduce are strict xfails: they document the gap, and turn into
@@ -20,7 +20,6 @@ import pandas as pd
 import pytest
 
 from dribble import reference, report
-from dribble import thresholds as th
 from dribble.results import load_table
 
 pytestmark = pytest.mark.regression
@@ -105,52 +104,54 @@ def test_table2_has_every_row_of_the_paper(ours):
     assert set(reference.table2()["method"]) <= set(ours.index)
 
 
-# -- claims of section 6 the model reproduces -----------------------------------------------------
-def test_nash_is_the_fastest_and_safest_learner(ours):
-    t, f = ours["t_dp_s"], ours["pct_t_fs"]
-    assert t["NASh optimistic"] < t["CoSh pessimistic"] < t["DL zeros"]
-    assert f["NASh optimistic"] < min(f["CoSh pessimistic"], f["DL zeros"])
+# == claims of section 6: the verdicts of the report (dribble.report.claims) ======================
+# Kept apart from the Table 2 bands above. Measured at seed 0, 5 runs, experiment=table2 in the
+# original profile; each verdict rests on the statistics the summary declares (permutation tests of
+# Welch's t, bootstrap CIs, seed 0), so the same table gives the same verdicts. Re-derive this block
+# together with the bands when the model changes.
+EXPECTED_VERDICTS = {
+    "dl_asymptote": "contradicted",          # DL zeros' mean F settles near episode 1900: 1500 outside the CI
+    "nash_reach_0.12": "contradicted",       # no NASh run reaches F = 0.12 within 2000 episodes
+    "nash_over_dl_0.12": "undecided",        # nor does any DL or CoSh run: the ratio's CI is undefined
+    "nash_over_cosh_0.12": "undecided",
+    "nash_shorter_than_dl": "undecided",     # 17.5 % [5.9, 25.5]: contains 18 %, wider than +-10 points
+    "nash_shorter_than_cosh": "contradicted",  # 21.5 % [17.9, 23.8]: excludes 15.9 %
+    "nash_fastest": "undecided",             # over runs NASh's final t_DP is not below DL's
+    "drl_vs_rlflc": "reproduced",
+    "sources_fast": "reproduced",
+    "sources_slow": "undecided",             # the slow and the best source both commit no faults
+    "reward_x": "reproduced",
+    "reward_y": "undecided",
+    "reward_theta": "undecided",
+    "transfer_rewards_fall": "reproduced",
+}
 
 
-def test_nash_speedup_over_dl_and_cosh_is_near_the_papers(ours):
-    t, paper = ours["t_dp_s"], reference.CLAIMS
-    # Paper: 18 % and 15.9 % shorter; the report's declared tolerance is 10 points.
-    shorter_than_dl = 100 * (1 - t["NASh optimistic"] / t["DL zeros"])
-    shorter_than_cosh = 100 * (1 - t["NASh optimistic"] / t["CoSh pessimistic"])
-    assert abs(shorter_than_dl - paper["nash_shorter_than_dl"]) <= report.SPEEDUP_POINTS
-    assert abs(shorter_than_cosh - paper["nash_shorter_than_cosh"]) <= report.SPEEDUP_POINTS
+@pytest.fixture(scope="module")
+def verdicts(sweep) -> dict:
+    table = pd.read_csv(sweep / "claims.csv")
+    return dict(zip(table["key"], table["status"]))
 
 
-def test_sources_trade_speed_for_ball_control(ours):
-    src = ours.loc[["Best source", "Fast source", "Slow source"]]
-    assert src["t_dp_s"].idxmin() == "Fast source" and src["pct_t_fs"].idxmax() == "Fast source"
-    assert src["t_dp_s"].idxmax() == "Slow source"
-    assert src.loc["Slow source", "pct_t_fs"] == src["pct_t_fs"].min()
+@pytest.mark.parametrize("key", list(EXPECTED_VERDICTS))
+def test_claim_verdict(verdicts, key):
+    assert verdicts.get(key) == EXPECTED_VERDICTS[key]
+
+
+def test_claims_needing_other_configurations_are_not_checked(verdicts):
+    # experiment=table2 has one initialization per method and no transfer from the fast or slow source
+    for key in ("best_init_dl", "best_init_cosh", "best_init_nash", "dl_init_tradeoff", "source_quality_cosh",
+                "source_quality_nash"):
+        assert verdicts[key] == "not checked"
 
 
 def test_fitness_falls_as_learning_proceeds(configs):
     assert report.fitness_direction(configs, smooth=50) == "down"
 
 
-def test_nash_settles_before_dl(configs):
-    settle = {m: th.settle_episode(th.mean_curve(configs[m].train, "fitness", 50))
-              for m in ("NASh optimistic", "DL zeros")}
-    assert settle["NASh optimistic"] is not None and settle["DL zeros"] is not None
-    assert settle["NASh optimistic"] < settle["DL zeros"]
-
-
-def test_mean_rewards_of_figure5(configs):
-    x = {m: th.final_value(configs[m].train, "reward_x") for m in ("DL zeros", "CoSh pessimistic", "NASh optimistic")}
-    assert max(x, key=x.get) == "NASh optimistic" and min(x, key=x.get) == "DL zeros"
-    for method in ("CoSh pessimistic", "NASh optimistic"):  # transfer: y and theta rewards start high, end lower
-        train = configs[method].train
-        for col in ("reward_y", "reward_theta"):
-            first = train[train["episode"] <= 5][col].mean()
-            assert th.final_value(train, col) < first
-
-
-def test_summary_reports_every_claim(sweep):
+def test_summary_reports_every_claim_with_verdict_n_ci_and_test(sweep):
     text = (sweep / "summary.md").read_text()
     claims = [line for line in text.splitlines() if line.startswith("- **")]
-    assert len(claims) >= 10
-    assert not any("not checked" in c for c in claims if "Sources" in c or "NASh's t_DP" in c)
+    assert len(claims) >= 14
+    assert "| Claim | Verdict | N per group | Statistic [95 % CI] (paper) | Test |" in text
+    assert sum("undecided with 5 runs" in c for c in claims) >= 3  # 5 runs do not decide several claims
