@@ -107,21 +107,22 @@ def test_table2_has_every_row_of_the_paper(ours):
 
 # == claims of section 6: the verdicts of the report (dribble.report.claims) ======================
 # Kept apart from the Table 2 bands above. Measured at seed 0, 5 runs, experiment=table2 in the
-# original profile; each verdict rests on the statistics the summary declares (permutation tests of
+# original profile, after r_x's penalty, the walk limits, RL-FLC's lookup, the ball-line goal and the
+# trace cutoff followed the original; each verdict rests on the statistics the summary declares (permutation tests of
 # Welch's t, bootstrap CIs, seed 0), so the same table gives the same verdicts. Re-derive this block
 # together with the bands when the model changes.
 EXPECTED_VERDICTS = {
-    "dl_asymptote": "contradicted",          # DL zeros' mean F settles near episode 1900: 1500 outside the CI
+    "dl_asymptote": "undecided",             # DL zeros' mean F settles at 1190 [1094, 1769]: holds 1500, wider than +-300
     "nash_reach_0.12": "contradicted",       # no NASh run reaches F = 0.12 within 2000 episodes
     "nash_over_dl_0.12": "undecided",        # nor does any DL or CoSh run: the ratio's CI is undefined
     "nash_over_cosh_0.12": "undecided",
-    "nash_shorter_than_dl": "undecided",     # 17.5 % [5.9, 25.5]: contains 18 %, wider than +-10 points
-    "nash_shorter_than_cosh": "contradicted",  # 21.5 % [17.9, 23.8]: excludes 15.9 %
-    "nash_fastest": "undecided",             # over runs NASh's final t_DP is not below DL's
-    "drl_vs_rlflc": "reproduced",
+    "nash_shorter_than_dl": "reproduced",    # 18.0 % [12.6, 23.0]: holds 18 %, inside +-10 points
+    "nash_shorter_than_cosh": "reproduced",  # 14.0 % [11.9, 17.5] against the learning row: holds 15.9 %
+    "nash_fastest": "reproduced",            # over runs NASh's final t_DP is 9 s below DL's and CoSh's, p = 0.004
+    "drl_vs_rlflc": "undecided",             # fewer faults (p < 0.001) but faster only by 2.1 s [-5.7, 1.0]
     "sources_fast": "reproduced",
     "sources_slow": "undecided",             # the slow and the best source both commit no faults
-    "reward_x": "reproduced",
+    "reward_x": "undecided",                 # NASh highest (p = 0.004), but CoSh, not DL, lowest
     "reward_y": "undecided",
     "reward_theta": "undecided",
     "transfer_rewards_fall": "reproduced",
