@@ -66,6 +66,31 @@ def _check_rows(d: Path, record: dict, df: pd.DataFrame) -> str | None:
     return None
 
 
+# What a sweep's jobs may differ in without it being a swept value of their results: how a job runs
+# (job.NOT_IN_JOB_KEY), Hydra's own keys, and what other columns already say (plugin names, label).
+NOT_SWEPT = ("hydra", "engine", "chunk", "store", "resume", "figures", "label", "experiment_name", "profile_name",
+             "simulator.name", "learner.name", "q_init.name", "transfer.name", "source.name")
+
+
+def flatten(node: Any, prefix: str = "") -> dict[str, Any]:
+    """Dotted keys of a config's leaves; a list is one leaf (as text, so a table column holds it)."""
+    if isinstance(node, dict):
+        out: dict[str, Any] = {}
+        for k, v in node.items():
+            out.update(flatten(v, f"{prefix}{k}."))
+        return out
+    return {prefix[:-1]: str(node) if isinstance(node, (list, tuple)) else node}
+
+
+def swept_values(configs: dict[int, dict]) -> dict[str, dict[int, Any]]:
+    """The config values that differ between the sweep's jobs: {dotted key: {job: value}}, in config order."""
+    flat = {job: {k: v for k, v in flatten(cfg).items()
+                  if not any(k == n or k.startswith(n + ".") for n in NOT_SWEPT)} for job, cfg in configs.items()}
+    keys = list(dict.fromkeys(k for f in flat.values() for k in f))
+    return {k: {job: f.get(k) for job, f in flat.items()} for k in keys
+            if len({repr(f.get(k)) for f in flat.values()}) > 1}
+
+
 def job_dirs(sweep_dir: Path) -> list[Path]:
     """Job folders of a sweep (Hydra numbers them 0, 1, ...), in job order."""
     dirs = [p for p in Path(sweep_dir).iterdir() if p.is_dir() and p.name.isdigit()]
@@ -82,7 +107,7 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
     for name in SWEEP_TABLES:
         if not _written_by_collect(sweep_dir / name):
             raise CollectError(f"{sweep_dir / name}: refusing to replace a file a collection did not write")
-    tables, jobs = [], []
+    tables, jobs, configs = [], [], {}
     record: Any = None
     for d in job_dirs(sweep_dir):
         row = {"job": int(d.name), "dir": d.name, "status": "incomplete", "error": ""}
@@ -104,9 +129,20 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
                     raise ResultFileError(wrong)
                 df.insert(0, "job", int(d.name))
                 tables.append(df)
+                configs[int(d.name)] = table_meta(d / "episodes.parquet").get("config") or {}
             except (ResultFileError, FileNotFoundError) as e:
                 row.update(status="failed", error=str(e))
         jobs.append(row)
+    # Each swept value becomes a column of jobs.csv and of the collected table, so tables, labels and
+    # legends say what was swept ("DL zeros (learner.alpha=0.3)").
+    swept = swept_values(configs)
+    for row in jobs:
+        row.update({k: values.get(row["job"]) for k, values in swept.items()})
+    for df in tables:
+        job = int(df["job"].iat[0]) if len(df) else None
+        for k, values in swept.items():
+            if k not in df.columns:
+                df[k] = values.get(job)
     jobs_df = pd.DataFrame(jobs)
     if len(jobs_df):
         atomic_write_text(sweep_dir / "jobs.csv", jobs_df.to_csv(index=False))

@@ -21,8 +21,8 @@ import seaborn as sns  # noqa: E402
 from . import stats  # noqa: E402
 
 AXIS_LABELS = {
-    "t_dp": "t_DP (s)",
-    "pct_t_fs": "%t_FS",
+    "t_dp": "t_DP (s), episode length",
+    "pct_t_fs": "%t_FS: % of steps out of\nthe dribbling zone (lower: better)",
     "reward_x": "mean reward, Agent_x",
     "reward_y": "mean reward, Agent_y",
     "reward_theta": "mean reward, Agent_θ",
@@ -63,6 +63,37 @@ def band(train: pd.DataFrame, column: str, window: int, kind: str = "ci") -> pd.
 
 def band_caption(kind: str) -> str:
     return "band = 95 % bootstrap CI of the mean over runs" if kind == "ci" else "band = ± 1 SD over runs"
+
+
+# Which way is better is not obvious for t_DP: an episode that loses the ball early is short.
+T_DP_NOTE = ("t_DP is the time an episode lasts: it rises while a learner that starts from scratch stops "
+             "losing the ball early, and falls once the goal is reached faster.")
+
+
+def runs_caption(series) -> str:
+    """"5 runs each" (or "2-5 runs each"): how many runs every mean curve averages."""
+    counts = sorted({int(g["run"].nunique()) for g in series if len(g)})
+    if not counts:
+        return ""
+    n = f"{counts[0]}" if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
+    return f"{n} run{'s' if counts[-1] > 1 else ''} each; "
+
+
+def caption(series, window: int, kind: str) -> str:
+    return f"({window}-episode moving average of {runs_caption(series)}{band_caption(kind)})"
+
+
+def note_t_dp(fig, columns) -> None:
+    if "t_dp" in columns:
+        fig.text(0.5, -0.01, fit(T_DP_NOTE, fig, 8), ha="center", va="top", fontsize=8, color="0.35")
+
+
+def fit(text: str, fig, fontsize: float) -> str:
+    """``text`` wrapped, line by line, to the figure's width (about 1.6 characters per point of font per inch)."""
+    import textwrap
+
+    width = max(30, int(fig.get_figwidth() * 120 / fontsize))
+    return "\n".join(textwrap.fill(line, width) for line in text.split("\n"))
 
 
 def draw_series(ax, train: pd.DataFrame, column: str, window: int, label: str, color, style: str = "-",
@@ -109,7 +140,9 @@ def curves(
                 note = (notes or {}).get(panel)
                 ax.set_title(panel + (f"\n{note}" if note else ""), fontsize=11)
         axes[0][j].legend(loc="best", fontsize=8, framealpha=0.85)
-    fig.suptitle(f"{title}\n({window}-episode moving average; {band_caption(band)})", fontsize=12)
+    fig.suptitle(fit(f"{title}\n{caption([t for _, sr in panels for t in sr.values()], window, band)}", fig, 12),
+                 fontsize=12)
+    note_t_dp(fig, columns)
     return save(fig, path, pdf=True)
 
 
@@ -142,7 +175,8 @@ def grid(
     for ax in flat[len(columns):]:
         ax.set_visible(False)
     flat[0].legend(loc="best", fontsize=8, framealpha=0.85)
-    fig.suptitle(f"{title}\n({window}-episode moving average; {band_caption(band)})", fontsize=12)
+    fig.suptitle(fit(f"{title}\n{caption(series.values(), window, band)}", fig, 12), fontsize=12)
+    note_t_dp(fig, columns)
     return save(fig, path, pdf=True)
 
 
@@ -174,7 +208,8 @@ def learning_curve(episodes: pd.DataFrame, path: Path, title: str = "", window: 
         handles, labels = axes[0].get_legend_handles_labels()
         fig.legend(handles, labels, loc="outside lower center", ncol=min(4, len(series)), fontsize=8)
         fig.set_figheight(4 + 0.22 * -(-len(series) // 4))
-    fig.suptitle(f"{title}: learning curve ({window}-episode moving average, {band_caption(band)})")
+    fig.suptitle(fit(f"{title}: learning curve {caption(series.values(), window, band)}", fig, 12))
+    note_t_dp(fig, ("t_dp",))
     save(fig, path)
 
 
@@ -188,7 +223,7 @@ def save(fig, path: Path, pdf: bool = False) -> Path:
     try:
         for target, kwargs in [(path, {"dpi": 120})] + ([(path.with_suffix(".pdf"), {})] if pdf else []):
             buf = io.BytesIO()
-            fig.savefig(buf, format=target.suffix.lstrip("."), **kwargs)
+            fig.savefig(buf, format=target.suffix.lstrip("."), bbox_inches="tight", **kwargs)  # notes outside the axes
             atomic_write_bytes(target, buf.getvalue())
     finally:
         plt.close(fig)

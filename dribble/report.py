@@ -16,6 +16,7 @@ Files written into the sweep folder:
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass, field
@@ -58,6 +59,7 @@ class Settings:
     thresholds: tuple[float, ...] = (0.12, 0.20)
     window: tuple[int, int] = (70, 100)
     band: str = "ci"  # the figures' band: the 95 % bootstrap CI of the mean over runs ("ci") or one SD ("sd")
+    experiment: str = ""  # the experiment that ran, named in the figures' titles
 
     @classmethod
     def from_config(cls, cfg) -> "Settings":
@@ -66,7 +68,7 @@ class Settings:
         return cls(smooth=int(fit.get("smooth", d.smooth)),
                    thresholds=tuple(float(t) for t in fit.get("thresholds", d.thresholds)),
                    window=tuple(int(w) for w in ev.get("window", d.window)),
-                   band=str(rep.get("band", d.band)))
+                   band=str(rep.get("band", d.band)), experiment=str(cfg.get("experiment_name") or ""))
 
     @classmethod
     def for_sweep(cls, sweep_dir: Path) -> "Settings":
@@ -113,6 +115,12 @@ class Configuration:
 
 
 DISTINGUISHING = ("simulator", "profile", "noise", "seed", "experiment")  # what else tells two jobs apart
+SHOWN_WITH_NAME = ("noise", "seed")  # shown as name=value in a label; swept config keys (dotted) are too
+
+
+def swept_columns(df: pd.DataFrame) -> list[str]:
+    """The columns a collection added for the config values its jobs differ in (dotted keys)."""
+    return [c for c in df.columns if "." in str(c)]
 
 
 def configurations(episodes: pd.DataFrame) -> dict[str, Configuration]:
@@ -125,9 +133,12 @@ def configurations(episodes: pd.DataFrame) -> dict[str, Configuration]:
     labels = jobs["method"].astype(str).tolist()
     for method in jobs["method"][jobs["method"].duplicated()].unique():
         same = jobs.index[jobs["method"] == method]
-        differing = [c for c in DISTINGUISHING if c in jobs and jobs.loc[same, c].nunique() > 1]
+        candidates = [*swept_columns(jobs), *DISTINGUISHING]
+        differing = [c for c in candidates if c in jobs and jobs.loc[same, c].astype(str).nunique() > 1]
+        if any("." in c for c in differing):  # a swept value says it; noise and the like follow from it
+            differing = [c for c in differing if "." in c]
         for i in same:
-            extra = ", ".join(f"{c}={jobs.at[i, c]}" if c in ("noise", "seed") else str(jobs.at[i, c])
+            extra = ", ".join(f"{c}={jobs.at[i, c]}" if c in SHOWN_WITH_NAME or "." in c else str(jobs.at[i, c])
                               for c in differing)
             labels[i] = f"{method} ({extra})"
         if len({labels[i] for i in same}) < len(same):
@@ -738,20 +749,22 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
 
     out, drawn, w = [], set(), settings.smooth
     identical = "identical runs for every Q initialization"
+    ran = settings.experiment + ": " if settings.experiment else ""  # the figures name the experiment that ran
 
     dl = learned(configs, "DL")
     if dl:
         name = "Decentralized learners (DL)"
         note = identical if th.curves_identical([c.train for c in dl]) else None
         out.append(figures.curves([(name, {c.label: c.train for c in dl})], ["t_dp", "pct_t_fs"],
-                                  out_dir / "fig2_dl.png", "Figure 2: learning evolution of the decentralized learners",
+                                  out_dir / "fig2_dl.png", f"{ran}Figure 2: learning evolution of the decentralized learners",
                                   w, _colors(dl, "q_init", Q_COLORS), notes={name: note}, band=settings.band))
         drawn |= {c.label for c in dl}
 
-    panels, colors, notes = [], {}, {}
+    panels, colors, notes, shown = [], {}, {}, []
     for family, name in (("CoSh", "Control Sharing (CoSh)"), ("NASh", "Nearby Action Sharing (NASh)")):
         found = learned(configs, family)
         if found:
+            shown.append(family)
             panels.append((name, {c.label: c.train for c in found}))
             colors.update(_colors(found, "q_init", Q_COLORS))
             if th.curves_identical([c.train for c in found]):
@@ -759,7 +772,7 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
             drawn |= {c.label for c in found}
     if panels:
         out.append(figures.curves(panels, ["t_dp", "pct_t_fs"], out_dir / "fig3_transfer.png",
-                                  "Figure 3: learning evolution of CoSh and NASh (best source)", w, colors,
+                                  f"{ran}Figure 3: learning evolution of {' and '.join(shown)} (best source)", w, colors,
                                   notes=notes, band=settings.band))
 
     panels, colors = [], {}
@@ -779,8 +792,9 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
                 colors.update({names[c.label]: SOURCE_COLORS[c.source] for c in group if c.source in SOURCE_COLORS})
             drawn |= {c.label for c in group}
     if panels:
+        families = " and ".join(dict.fromkeys(p[0].split()[0] for p in panels))
         out.append(figures.curves(panels, ["t_dp", "pct_t_fs"], out_dir / "fig4_sources.png",
-                                  "Figure 4: CoSh and NASh transferring from sources of different quality", w, colors,
+                                  f"{ran}Figure 4: {families} transferring from sources of different quality", w, colors,
                                   band=settings.band))
 
     picks = [c for c in (best_of(configs, f) for f in FAMILY_ORDER) if c is not None]
@@ -788,7 +802,7 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
         hlines = {"fitness": [(t, f"threshold F = {t:g}") for t in settings.thresholds]}
         out.append(figures.grid({c.label: c.train for c in picks}, ["reward_x", "reward_y", "reward_theta", "fitness"],
                                 out_dir / "fig5_best.png",
-                                "Figure 5: the best setting of each method (mean reward per agent, global fitness)",
+                                f"{ran}Figure 5: the best setting of each method (mean reward per agent, global fitness)",
                                 w, _colors(picks, "family", FAMILY_COLORS), hlines, band=settings.band))
         drawn |= {c.label for c in picks}
     return out, drawn
@@ -800,10 +814,12 @@ def draw(configs: dict[str, Configuration], out_dir: Path, settings: Settings) -
 
     paths, drawn = draw_figures(configs, out_dir, settings)
     written = {path.stem: path for path in paths}
-    trained = [c.train.assign(method=c.label) for c in configs.values() if len(c.train)]
-    if any(c.label not in drawn for c in configs.values() if len(c.train)):
-        # Configurations none of the paper's figures shows (other learners, simulators): every curve in one.
-        learning_curve(pd.concat(trained), out_dir / "learning_curve.png", title=out_dir.name, window=settings.smooth,
+    rest = [c.train.assign(method=c.label) for c in configs.values() if len(c.train) and c.label not in drawn]
+    if rest:
+        # Configurations none of the paper's figures shows (other learners, simulators), and only those:
+        # a figure of every curve of a 17-job sweep cannot be read.
+        title = f"{settings.experiment or out_dir.name}: configurations outside figures 2-5"
+        learning_curve(pd.concat(rest), out_dir / "learning_curve.png", title=title, window=settings.smooth,
                        band=settings.band)
         written["learning_curve"] = out_dir / "learning_curve.png"
     return written
@@ -957,6 +973,11 @@ def report(episodes: pd.DataFrame, out_dir: Path, settings: Settings | None = No
 
     out_dir = Path(out_dir)
     settings = settings or Settings.for_sweep(out_dir)
+    ran = sorted(set(episodes["experiment"].astype(str))) if "experiment" in episodes else []
+    if not settings.experiment and len(ran) == 1:
+        settings = dataclasses.replace(settings, experiment=ran[0])
+    if settings.experiment == "default":  # no experiment: a sweep of the user's own
+        settings = dataclasses.replace(settings, experiment="")
     configs = configurations(episodes)
     written: dict[str, Path] = draw(configs, out_dir, settings) if figures else {}
 
