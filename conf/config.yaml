@@ -1,8 +1,9 @@
 # dribble's main config. Any value can be overridden on the command line:
 #   dribble q_init=optimistic learner.episodes=2000 simulator.noise=0.05
 # Groups (each option is a registered plugin; `dribble-plugins` lists them with their fields):
-#   simulator, learner, q_init, transfer, source, profile (original | paper), method (a method of the
-#   paper: dl_zeros, nash_optimistic, ...), experiment (a sweep of the paper: exp1_dl, ..., table2, paper).
+#   simulator, learner, q_init, transfer, source, profile (original | paper), logger (csv | tensorboard |
+#   mlflow), method (a method of the paper: dl_zeros, nash_optimistic, ...), experiment (a sweep of the
+#   paper: exp1_dl, ..., table2, paper; tune_slow_source, an Optuna search).
 defaults:
   - dribble_schema
   - _self_
@@ -12,6 +13,7 @@ defaults:
   - transfer: none
   - source: best
   - profile: original
+  - logger: csv
   - method: null
   - experiment: null
 
@@ -38,6 +40,10 @@ evaluate:               # the paper's test protocol for the best run (Table 2)
   policy: null          # a policy file to test instead of training (a job's policies/run_R.npz, or one
                         # written by dribble-import from the authors' .mat tables): no training, the
                         # test protocol runs on it as run 0; it must be of the job's learner and layout
+
+objective:              # what a job returns to a sweeper (hydra/sweeper=optuna); lower is better
+  name: null            # null | table2_row (distance of the test row from `row`) | fitness (final-window F)
+  row: Slow source      # the Table 2 row of table2_row
 
 fitness:
   t_dp_max: 100.0       # t_DP,max of the paper's eq. (1), seconds

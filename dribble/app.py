@@ -12,6 +12,7 @@ results are complete and redoes the others (``dribble.job.completed``).
 from __future__ import annotations
 
 import logging
+import math
 import os
 import sys
 import traceback
@@ -95,10 +96,10 @@ def _locked_task(cfg: DictConfig, job_dir: Path, job_num, multirun: bool, overri
         record, why = check_complete(cfg, job_dir)
         if record is not None:
             log.info("job %s is complete in %s: skipped (resume=false to redo it)", record["method"], job_dir)
-            return {**record, "resumed": True}
+            return _returned(cfg, {**record, "resumed": True})
         if why:
             log.info("job in %s is redone: %s", job_dir, why)
-        return Job(cfg, job_dir, job_num).run()
+        return _returned(cfg, Job(cfg, job_dir, job_num).run())
     except Exception as e:  # recorded, so the sweep goes on and collection sees it
         message = str(e) if isinstance(e, ConfigError) else f"{type(e).__name__}: {summarize(e)}"
         write_json(job_dir / "job.json", {"status": "failed", "error": message,
@@ -109,7 +110,16 @@ def _locked_task(cfg: DictConfig, job_dir: Path, job_num, multirun: bool, overri
         if not multirun:
             print(f"dribble: error: {message}", file=sys.stderr)
             sys.exit(1)
-        return {"status": "failed", "error": message}
+        return _returned(cfg, {"status": "failed", "error": message, "objective": math.inf})
+
+
+def _returned(cfg: DictConfig, record: dict):
+    """What the sweeper gets: the job's record, or with ``objective.name`` set its score (Optuna's
+    sweeper minimizes a float; a failed job scores +inf)."""
+    if (cfg.get("objective") or {}).get("name") is None:
+        return record
+    value = record.get("objective")
+    return math.inf if value is None else float(value)
 
 
 def sweep_size(config: DictConfig) -> int | None:
@@ -131,6 +141,8 @@ def job_status(job_return: JobReturn) -> str:
     """``ok``, ``skipped (complete)`` or ``failed: <error>`` for a finished job."""
     if job_return.status != JobStatus.COMPLETED:
         return f"failed: {job_return._return_value!r}"
+    if isinstance(job_return.return_value, float):  # a score for the sweeper (objective.name)
+        return f"ok, objective {job_return.return_value:.4g}"
     value = job_return.return_value if isinstance(job_return.return_value, dict) else {}
     if value.get("status") != "ok":
         return f"failed: {value.get('error', '?')}"

@@ -119,6 +119,8 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
                     raise ValueError(f"expected a JSON object, found {type(record).__name__}")
                 row.update(status=record.get("status", "?"), error=record.get("error", ""),
                            method=record.get("method", ""), seconds=record.get("seconds"))
+                if record.get("objective") is not None:
+                    row["objective"] = record["objective"]
             except (OSError, ValueError) as e:
                 row.update(status="failed", error=f"unreadable {record_path}: {e}")
         if row["status"] == "ok":
@@ -164,8 +166,45 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
         from .report import report
 
         report(episodes, sweep_dir, figures=figures)  # Table 2 and the summary even without figures
+    if "objective" in jobs_df:
+        write_study(sweep_dir, jobs_df, list(swept), pd.concat(tables, ignore_index=True) if tables else None)
     log.info("collected %s: %d jobs ok, %d failed or unfinished", sweep_dir, summary["ok"], len(failed))
     return summary
+
+
+def write_study(sweep_dir: Path, jobs: pd.DataFrame, swept: list[str], episodes: pd.DataFrame | None) -> None:
+    """A search's trials (study.csv, best first) and its best one's test row beside Table 2's (study.md):
+    for a sweep whose jobs return an ``objective`` (``hydra/sweeper=optuna``, ``experiment=tune_slow_source``)."""
+    from . import reference
+    from .report import Settings
+
+    trials = jobs[(jobs["status"] == "ok") & jobs["objective"].notna()].sort_values(["objective", "job"], kind="stable")
+    atomic_write_text(sweep_dir / "study.csv", trials[["job", *swept, "objective"]].to_csv(index=False))
+    lines = [f"# Study of {sweep_dir.name}", "",
+             f"{len(trials)} trials scored of {len(jobs)} jobs; a lower objective is better.", ""]
+    if len(trials):
+        best = trials.iloc[0]
+        lines += ["## Best trial", "", f"job {int(best['job'])}: "
+                  + ", ".join(f"`{k}={best[k]}`" for k in swept) + f"; objective {best['objective']:.4f}", ""]
+        lo, hi = Settings.for_sweep(sweep_dir).window
+        test = (episodes[(episodes["job"] == best["job"]) & (episodes["phase"] == "test")
+                         & episodes["episode"].between(lo, hi)] if episodes is not None else pd.DataFrame())
+        if len(test):
+            lines += [f"| test episodes {lo}..{hi} | t_DP (s) | %t_FS |", "|---|---|---|",
+                      f"| best trial ({test['method'].iat[0]}) | {test['t_dp'].mean():.2f} ± {test['t_dp'].std():.2f} | "
+                      f"{test['pct_t_fs'].mean():.2f} ± {test['pct_t_fs'].std():.2f} |"]
+            paper = reference.table2().set_index("method")
+            if test["method"].iat[0] in paper.index:
+                p = paper.loc[test["method"].iat[0]]
+                lines.append(f"| Table 2 | {p['t_dp_s']:.2f} ± {p['t_dp_sd']:.2f} | "
+                             f"{p['pct_t_fs']:.2f} ± {p['pct_t_fs_sd']:.2f} |")
+            lines.append("")
+        lines += ["## Trials (best first)", "", "| job | " + " | ".join(swept) + " | objective |",
+                  "|---|" + "---|" * len(swept) + "---|"]
+        lines += [f"| {int(t['job'])} | " + " | ".join(f"{t[k]:.4g}" if isinstance(t[k], float) else str(t[k])
+                                                       for k in swept) + f" | {t['objective']:.4f} |"
+                  for _, t in trials.iterrows()]
+    atomic_write_text(sweep_dir / "study.md", "\n".join(lines) + "\n")
 
 
 class CollectCallback(Callback):

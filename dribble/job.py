@@ -26,7 +26,8 @@ from omegaconf import DictConfig, OmegaConf
 from . import __version__
 from .config import ConfigError, summarize
 from .fingerprint import code_fingerprint
-from .measures import best_run_score, episode_measures, learning_summary
+from .measures import best_run_score, episode_measures, final_window, learning_summary
+from .schedules import epsilon
 from .results import (ResultFileError, atomic_write_bytes, atomic_write_text, file_digest, load_policy, read_json,
                       save_policy, save_table, write_json)
 from .interfaces import Simulator
@@ -34,7 +35,8 @@ from .runner import Plugins, Progress, build, choose_engine, plugin_config, run_
 
 log = logging.getLogger("dribble")
 PLUGIN_KINDS = ("simulator", "learner", "q_init", "transfer", "source")
-TABLE2_ROWS = ("test", "learning")  # evaluate.table2_row: how a method's per-row Table 2 row is computed
+TABLE2_ROWS = ("test", "learning")
+OBJECTIVES = ("table2_row", "fitness")  # objective.name: what a job returns to a sweeper  # evaluate.table2_row: how a method's per-row Table 2 row is computed
 
 
 def method_label(cfg: DictConfig) -> str:
@@ -91,7 +93,7 @@ def run_key(cfg: DictConfig, run: int) -> str:
 
 # Keys that change how a job runs or what else it writes, never its numbers: a job done with
 # other values of these is still complete (the fast and reference engines agree bit for bit).
-NOT_IN_JOB_KEY = ("engine", "chunk", "store", "resume", "figures")
+NOT_IN_JOB_KEY = ("engine", "chunk", "store", "resume", "figures", "logger")
 
 
 def job_key(cfg: DictConfig) -> str:
@@ -241,6 +243,57 @@ class Job:
         self.test_sim = self.test_simulator() if cfg.evaluate.enabled else None
         if self.store is not None and self.plugins.learner.trains():
             self.check_store()
+        self.check_objective()
+        from .loggers import make_logger
+
+        t0 = time.perf_counter()
+        self.logger = make_logger(cfg, self.dir, self.dir.parent if job_num is not None else None)
+        self.logger_seconds = time.perf_counter() - t0
+
+    def _log(self, table: pd.DataFrame, schedule: dict) -> None:
+        t0 = time.perf_counter()
+        self.logger.log_run(table, schedule)
+        self.logger_seconds += time.perf_counter() - t0
+
+    def check_objective(self) -> None:
+        """``objective``: what a job returns to a sweeper (Optuna), checked before any episode."""
+        obj = self.cfg.get("objective") or {}
+        name = obj.get("name")
+        if name is None:
+            return
+        if name not in OBJECTIVES:
+            raise ConfigError("objective.name", name, f"null or one of {', '.join(OBJECTIVES)}")
+        if name == "table2_row":
+            from . import reference
+
+            rows = list(reference.table2()["method"])
+            if obj.get("row") not in rows:
+                raise ConfigError("objective.row", obj.get("row"), f"a row of Table 2 (one of {', '.join(rows)})")
+            if not self.cfg.evaluate.enabled:
+                raise ConfigError("evaluate.enabled", False, "true: objective=table2_row scores the test protocol")
+        elif not self.plugins.learner.trains():
+            raise ConfigError("objective.name", name, "table2_row for a learner that does not train")
+
+    def objective(self, episodes: pd.DataFrame) -> float | None:
+        """The job's score for a sweeper, lower is better (MODEL.md, Measures).
+
+        table2_row: the distance of the test row (episodes evaluate.window) from a row of Table 2,
+        |t_DP - t_DP*| / t_DP* + |%t_FS - %t_FS*| / 100 (1 % of time weighs as 1 point of faults);
+        fitness: the mean over runs of each run's final-window F."""
+        obj = self.cfg.get("objective") or {}
+        if obj.get("name") is None:
+            return None
+        if obj["name"] == "table2_row":
+            from . import reference
+
+            lo, hi = self.cfg.evaluate.window
+            test = episodes[(episodes["phase"] == "test") & episodes["episode"].between(lo, hi)]
+            paper = reference.table2().set_index("method").loc[obj["row"]]
+            return float(abs(test["t_dp"].mean() - paper["t_dp_s"]) / paper["t_dp_s"]
+                         + abs(test["pct_t_fs"].mean() - paper["pct_t_fs"]) / 100.0)
+        train = episodes[episodes["phase"] == "train"]
+        first = final_window(int(self.plugins.learner.cfg.episodes))[0]
+        return float(train[train["episode"] >= first].groupby("run")["fitness"].mean().mean())
 
     def check_memory(self) -> None:
         """Refuse sizes whose tables or episode rows cannot fit in this machine's memory, before any episode."""
@@ -401,6 +454,8 @@ class Job:
                 stats = self.train_run(run)
                 df = self.table(stats, run, "train", train_noise)
                 tables.append(df)
+                lc = p.learner.cfg
+                self._log(df, {"eps": epsilon(lc.episodes, lc.eps_kappa, lc.eps_offset)})
                 policies[run] = {k: np.array(v) for k, v in p.learner.policy().items()}
                 scores[run] = best_run_score(df, p.learner.cfg.episodes)
         best = max(scores, key=scores.get) if scores else 0
@@ -411,6 +466,8 @@ class Job:
             sim = self.test_sim
             stats = self.test(best, policies.get(best), sim)
             tables.append(self.table(stats, best, "test", cfg.evaluate.noise, sim))
+            ev = cfg.evaluate
+            self._log(tables[-1], {"beta": epsilon(ev.episodes, ev.beta_kappa, ev.beta_offset)})
         episodes = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
         key = job_key(cfg)
         save_table(self.dir / "episodes.parquet", episodes, {"config": OmegaConf.to_container(cfg, resolve=True),
@@ -428,9 +485,23 @@ class Job:
                   "best_run": best,
                   "scores": scores, "learning": learning, "seconds": time.perf_counter() - t0, "rows": len(episodes),
                   "steps": int(episodes["steps"].sum()) if len(episodes) else 0,
-                  "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
+                  "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+                  "objective": self.objective(episodes)}
+        t_log = time.perf_counter()
+        self.logger.finish({**record, "final": _final_values(episodes, p.learner.cfg)},
+                           [self.dir / f for f in written])
+        record["logger_seconds"] = self.logger_seconds + time.perf_counter() - t_log  # what tracking cost
         write_json(self.dir / "job.json", record)
         return record
+
+
+def _final_values(episodes: pd.DataFrame, learner_cfg) -> dict[str, float]:
+    """Final-window means of the training measures (a tracker's summary of the job)."""
+    train = episodes[episodes["phase"] == "train"] if len(episodes) else episodes
+    if not len(train):
+        return {}
+    late = train[train["episode"] >= final_window(int(learner_cfg.episodes))[0]]
+    return {m: float(late[m].mean()) for m in ("t_dp", "pct_t_fs", "fitness")}
 
 
 def describe_learning(learning: dict) -> str:

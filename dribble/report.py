@@ -72,13 +72,17 @@ class Settings:
 
     @classmethod
     def for_sweep(cls, sweep_dir: Path) -> "Settings":
-        """The settings of the sweep's ``multirun.yaml`` (Hydra writes it), else the defaults."""
-        path = Path(sweep_dir) / "multirun.yaml"
-        if not path.exists():
-            return cls()
+        """The settings of the sweep's ``multirun.yaml`` (Hydra's basic sweeper writes it), else of its first
+        job's config (other sweepers, e.g. Optuna's, write none), else the defaults."""
         from omegaconf import OmegaConf
 
-        return cls.from_config(OmegaConf.load(path))
+        sweep_dir = Path(sweep_dir)
+        jobs = sorted((p for p in sweep_dir.glob("*/.hydra/config.yaml") if p.parent.parent.name.isdigit()),
+                      key=lambda p: int(p.parent.parent.name))
+        for path in [sweep_dir / "multirun.yaml", *jobs[:1]]:
+            if path.exists():
+                return cls.from_config(OmegaConf.load(path))
+        return cls()
 
 
 @dataclass

@@ -35,6 +35,14 @@ class FitnessConfig:
 
 
 @dataclass
+class ObjectiveConfig:
+    """What a job returns to a sweeper such as Optuna's (lower is better); null: its record."""
+
+    name: Optional[str] = None  # null | table2_row (distance of the test row from `row`) | fitness (final F)
+    row: str = "Slow source"  # the Table 2 row of table2_row
+
+
+@dataclass
 class DribbleConfig:
     simulator: Any = None
     learner: Any = None
@@ -53,6 +61,8 @@ class DribbleConfig:
     figures: bool = True
     evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)
     fitness: FitnessConfig = field(default_factory=FitnessConfig)
+    logger: Any = None  # the logger group: csv (default) | tensorboard | mlflow (dribble.loggers)
+    objective: ObjectiveConfig = field(default_factory=ObjectiveConfig)
 
 
 def store_schema() -> None:

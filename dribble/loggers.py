@@ -1,0 +1,183 @@
+"""Experiment trackers for a job's per-episode results: ``logger=csv`` (the tables alone, the default),
+``logger=tensorboard`` and ``logger=mlflow``.
+
+A logger is handed each run's per-episode table once the run is done (and the test protocol's
+once it is done), never a step: the compiled episodes run exactly as without it. Writers:
+
+- tensorboard: ``tensorboardX.SummaryWriter`` event files under ``JOB_DIR/tensorboard`` (no torch):
+  scalars ``PHASE/run_R/MEASURE`` per episode (the episode is the step), eps and beta of the training
+  schedule, and the flattened config as hparams;
+- mlflow: a local tracking store, no server: ``sqlite:///SWEEP_OR_JOB_DIR/mlflow.db`` with the
+  artifacts beside it (``mlartifacts/``); one MLflow run per job (its flattened config as params, the
+  per-episode measures as metrics ``PHASE/run_R/MEASURE``, the job's tables and figures as artifacts),
+  nested under one run of the sweep.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .config import ConfigError
+
+MEASURES = ("t_dp", "pct_t_fs", "reward_x", "reward_y", "reward_theta", "fitness")
+LOGGERS = ("csv", "tensorboard", "mlflow")
+
+
+@dataclass
+class LoggerConfig:
+    """``logger``: which tracker a job also writes to (the tables are always written)."""
+
+    name: str = "csv"  # csv | tensorboard | mlflow
+    dir: Any = None  # where the tracker writes; null: the job's folder (tensorboard), the sweep's (mlflow)
+
+
+def flatten(node: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(node, dict):
+        out: dict[str, Any] = {}
+        for k, v in node.items():
+            out.update(flatten(v, f"{prefix}{k}."))
+        return out
+    return {prefix[:-1]: node if isinstance(node, (int, float, str, bool)) or node is None else str(node)}
+
+
+class Logger:
+    """The csv logger: the job's tables are its record; nothing more is written."""
+
+    def log_run(self, table: pd.DataFrame, schedule: dict[str, np.ndarray] | None = None) -> None:
+        """One run's (or one test's) per-episode rows: columns run, phase, episode and :data:`MEASURES`."""
+
+    def finish(self, record: dict, files: list[Path]) -> None:
+        """The job is written: its record and the files it wrote."""
+
+
+class TensorBoardLogger(Logger):
+    """Event files of tensorboardX's protocol buffers, one event per episode holding every measure of it:
+    written in this process, without SummaryWriter's queue and one event per value (ten times slower)."""
+
+    def __init__(self, cfg: dict, job_dir: Path, out: Any):
+        try:
+            from tensorboardX.proto import event_pb2, summary_pb2
+            from tensorboardX.record_writer import RecordWriter
+        except ImportError:
+            raise ConfigError("logger", "tensorboard", "tensorboardX installed (pip install 'dribble[tracking]')") \
+                from None
+        import socket
+        import time
+
+        self.event, self.summary, self.time = event_pb2.Event, summary_pb2.Summary, time.time
+        self.dir = Path(out) if out else Path(job_dir) / "tensorboard"
+        self.dir.mkdir(parents=True, exist_ok=True)
+        path = self.dir / f"events.out.tfevents.{int(time.time())}.{socket.gethostname()}.{os.getpid()}"
+        self.writer = RecordWriter(str(path))
+        self.writer.write(self.event(wall_time=time.time(), file_version="brain.Event:2").SerializeToString())
+        self.hparams = {k: v for k, v in flatten(cfg).items() if v is not None and k != "store"}
+
+    def log_run(self, table, schedule=None):
+        value, now = self.summary.Value, self.time()
+        for (phase, run), rows in table.groupby(["phase", "run"], sort=False, observed=True):
+            columns = {f"{phase}/run_{run}/{m}": rows[m].to_numpy(dtype=float) for m in MEASURES}
+            columns.update({f"{phase}/run_{run}/{k}": np.asarray(v, dtype=float)[:len(rows)]
+                            for k, v in (schedule or {}).items()})
+            for e, step in enumerate(rows["episode"].to_numpy()):
+                values = [value(tag=tag, simple_value=float(col[e])) for tag, col in columns.items()]
+                self.writer.write(self.event(wall_time=now, step=int(step),
+                                             summary=self.summary(value=values)).SerializeToString())
+        self.writer.flush()
+
+    def finish(self, record, files):
+        self.writer.close()
+        from tensorboardX import SummaryWriter
+
+        with SummaryWriter(str(self.dir)) as w:  # the config as hparams, with the final values as metrics
+            final = {f"final/{k}": float(v) for k, v in (record.get("final") or {}).items()}
+            w.add_hparams(self.hparams, final or {"final/none": 0.0}, name="hparams")
+
+
+class MLflowLogger(Logger):
+    """One MLflow run per job, nested under the sweep's run (created by the first job that needs it)."""
+
+    def __init__(self, cfg: dict, job_dir: Path, out: Any, sweep_dir: Path | None):
+        try:
+            import mlflow
+        except ImportError:
+            raise ConfigError("logger", "mlflow", "mlflow installed (pip install 'dribble[tracking]')") from None
+        self.mlflow = mlflow
+        self.root = root = (Path(out) if out else (sweep_dir or Path(job_dir))).resolve()
+        root.mkdir(parents=True, exist_ok=True)
+        with self._store():  # the jobs of a sweep share one database: one writer at a time
+            self.client = mlflow.tracking.MlflowClient(tracking_uri=f"sqlite:///{root / 'mlflow.db'}")
+            name = str(cfg.get("experiment_name", "default"))
+            experiment = self.client.get_experiment_by_name(name)
+            self.experiment_id = (experiment.experiment_id if experiment else self.client.create_experiment(
+                name, artifact_location=(root / "mlartifacts").as_uri()))
+            tags = {"mlflow.runName": Path(job_dir).name}
+            if sweep_dir:
+                tags["mlflow.parentRunId"] = self._sweep_run(Path(sweep_dir))
+            self.run_id = self.client.create_run(self.experiment_id, tags=tags).info.run_id
+            params = [mlflow.entities.Param(k[:250], str(v)[:500]) for k, v in flatten(cfg).items() if k != "store"]
+            for i in range(0, len(params), 100):
+                self.client.log_batch(self.run_id, params=params[i:i + 100])
+
+    def _store(self):
+        """An exclusive, waiting lock on the tracking database (fcntl, beside it)."""
+        import contextlib
+        import fcntl
+
+        @contextlib.contextmanager
+        def held():
+            with open(self.root / "mlflow.db.lock", "a") as f:
+                fcntl.flock(f, fcntl.LOCK_EX)
+                try:
+                    yield
+                finally:
+                    fcntl.flock(f, fcntl.LOCK_UN)
+        return held()
+
+    def _sweep_run(self, sweep_dir: Path) -> str:
+        """The sweep's run, shared by its jobs: its id is kept beside the database."""
+        marker = self.root / "mlflow_sweep_run"
+        if marker.exists():
+            return marker.read_text().strip()
+        run = self.client.create_run(self.experiment_id, tags={"mlflow.runName": sweep_dir.name})
+        marker.write_text(run.info.run_id)
+        return run.info.run_id
+
+    def log_run(self, table, schedule=None):
+        Metric = self.mlflow.entities.Metric
+        metrics = []
+        for (phase, run), rows in table.groupby(["phase", "run"], sort=False, observed=True):
+            steps = rows["episode"].to_numpy()
+            for m in MEASURES:
+                metrics += [Metric(f"{phase}/run_{run}/{m}", float(v), 0, int(s)) for s, v in zip(steps, rows[m])]
+        with self._store():
+            for i in range(0, len(metrics), 1000):
+                self.client.log_batch(self.run_id, metrics=metrics[i:i + 1000])
+
+    def finish(self, record, files):
+        with self._store():
+            for path in files:
+                if Path(path).exists():
+                    self.client.log_artifact(self.run_id, str(path))
+            self.client.set_terminated(self.run_id)
+
+
+def make_logger(cfg, job_dir: Path, sweep_dir: Path | None) -> Logger:
+    """The job's logger from its ``logger`` config (checked: an unknown name is one line)."""
+    from omegaconf import OmegaConf
+
+    node = cfg.get("logger") or {"name": "csv"}
+    name = node.get("name", "csv")
+    if name not in LOGGERS:
+        raise ConfigError("logger.name", name, f"one of {', '.join(LOGGERS)}")
+    if name == "csv":
+        return Logger()
+    plain = OmegaConf.to_container(cfg, resolve=False)
+    os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
+    if name == "tensorboard":
+        return TensorBoardLogger(plain, job_dir, node.get("dir"))
+    return MLflowLogger(plain, job_dir, node.get("dir"), sweep_dir)

@@ -1,0 +1,70 @@
+"""logger=tensorboard and logger=mlflow write what episodes.parquet holds, read back by each library."""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from dribble.results import load_table
+
+from test_pipeline import dribble  # the tests folder is on sys.path
+
+MEASURES = ("t_dp", "pct_t_fs", "reward_x", "reward_y", "reward_theta", "fitness")
+JOB = ("learner.episodes=30", "runs=2", "evaluate.enabled=true", "evaluate.episodes=10", "evaluate.window=[5,10]",
+       "store=null")
+
+
+def test_tensorboard_event_files_hold_every_episode(tmp_path):
+    pytest.importorskip("tensorboardX")
+    accumulator = pytest.importorskip("tensorboard.backend.event_processing.event_accumulator")
+    out = tmp_path / "job"
+    proc = dribble(tmp_path, "logger=tensorboard", *JOB, f"hydra.run.dir={out}")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    events = accumulator.EventAccumulator(str(out / "tensorboard"), size_guidance={accumulator.SCALARS: 0})
+    events.Reload()
+    episodes = load_table(out / "episodes.parquet")
+    for (phase, run), rows in episodes.groupby(["phase", "run"], observed=True):
+        for m in MEASURES:
+            scalars = events.Scalars(f"{phase}/run_{run}/{m}")
+            assert [s.step for s in scalars] == rows["episode"].tolist()
+            np.testing.assert_allclose([s.value for s in scalars], rows[m], rtol=1e-6)  # stored as float32
+    best = int(episodes.loc[episodes["phase"] == "test", "run"].iat[0])
+    assert len(events.Scalars("train/run_0/eps")) == 30 and len(events.Scalars(f"test/run_{best}/beta")) == 10
+    assert (out / "tensorboard" / "hparams").is_dir()
+
+
+@pytest.mark.slow
+def test_mlflow_runs_of_a_sweep_are_nested_and_hold_every_episode(tmp_path):
+    tracking = pytest.importorskip("mlflow.tracking")
+    out = tmp_path / "sweep"
+    proc = dribble(tmp_path, "-m", "logger=mlflow", "q_init=zeros,optimistic", *JOB, f"hydra.sweep.dir={out}")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    client = tracking.MlflowClient(tracking_uri=f"sqlite:///{out / 'mlflow.db'}")
+    experiment = client.get_experiment_by_name("default")
+    runs = client.search_runs([experiment.experiment_id])
+    parent = (out / "mlflow_sweep_run").read_text().strip()
+    jobs = {r.info.run_name: r for r in runs if r.info.run_id != parent}
+    assert set(jobs) == {"0", "1"} and all(r.data.tags["mlflow.parentRunId"] == parent for r in jobs.values())
+    episodes = load_table(out / "episodes.parquet")
+    for name, run in jobs.items():
+        assert run.data.params["q_init.name"] == ("zeros", "optimistic")[int(name)]
+        rows = episodes[(episodes["job"] == int(name)) & (episodes["phase"] == "train") & (episodes["run"] == 1)]
+        history = client.get_metric_history(run.info.run_id, "train/run_1/pct_t_fs")
+        assert [h.step for h in sorted(history, key=lambda h: h.step)] == rows["episode"].tolist()
+        assert [h.value for h in sorted(history, key=lambda h: h.step)] == pytest.approx(rows["pct_t_fs"].tolist())
+        artifacts = {a.path for a in client.list_artifacts(run.info.run_id)}
+        assert {"episodes.parquet", "learning_curve.png"} <= artifacts
+
+
+def test_an_unknown_logger_is_one_line(tmp_path):
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    exe = Path(sys.executable).with_name("dribble")
+    env = {k: v for k, v in os.environ.items() if k not in ("HYDRA_FULL_ERROR", "DRIBBLE_FULL_ERROR")}
+    proc = subprocess.run([str(exe), "logger=nosuch", "learner.episodes=2", "runs=1", "store=null"], cwd=tmp_path,
+                          env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1] == "dribble: error: logger='nosuch': expected one of csv, mlflow, tensorboard"
