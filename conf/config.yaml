@@ -41,6 +41,9 @@ evaluate:               # the paper's test protocol for the best run (Table 2)
                         # written by dribble-import from the authors' .mat tables): no training, the
                         # test protocol runs on it as run 0; it must be of the job's learner and layout
 
+report:
+  band: ci              # the figures' band: ci (95 % bootstrap CI of the mean over runs) or sd (one SD over runs)
+
 objective:              # what a job returns to a sweeper (hydra/sweeper=optuna); lower is better
   name: null            # null | table2_row (distance of the test row from `row`) | fitness (final-window F)
   row: Slow source      # the Table 2 row of table2_row

@@ -93,7 +93,7 @@ def run_key(cfg: DictConfig, run: int) -> str:
 
 # Keys that change how a job runs or what else it writes, never its numbers: a job done with
 # other values of these is still complete (the fast and reference engines agree bit for bit).
-NOT_IN_JOB_KEY = ("engine", "chunk", "store", "resume", "figures", "logger")
+NOT_IN_JOB_KEY = ("engine", "chunk", "store", "resume", "figures", "logger", "report")
 
 
 def job_key(cfg: DictConfig) -> str:
@@ -169,7 +169,7 @@ def check_top_level(cfg: DictConfig) -> None:
 
     checks = [("runs", positive_int), ("chunk", positive_int), ("seed", seed), ("engine", one_of(*ENGINES)),
               ("fitness.t_dp_max", positive), ("fitness.smooth", positive_int), ("fitness.thresholds", finite_list),
-              ("evaluate.table2_row", one_of(*TABLE2_ROWS))]
+              ("evaluate.table2_row", one_of(*TABLE2_ROWS)), ("report.band", one_of("ci", "sd"))]
     if value("evaluate.enabled"):
         checks += [("evaluate.episodes", positive_int), ("evaluate.noise", nonneg), ("evaluate.beta_kappa", nonneg),
                    ("evaluate.window", window), ("evaluate.simulator", test_simulator)]
@@ -477,7 +477,7 @@ class Job:
         if cfg.figures and len(episodes):
             from .figures import learning_curve
 
-            learning_curve(episodes, self.dir / "learning_curve.png", title=self.method)
+            learning_curve(episodes, self.dir / "learning_curve.png", title=self.method, band=cfg.report.band)
             if (self.dir / "learning_curve.png").exists():  # not drawn for a job without training rows
                 written.append("learning_curve.png")
         record = {"status": "ok", "method": self.method, "key": key, "job": self.job_num,

@@ -35,6 +35,13 @@ class FitnessConfig:
 
 
 @dataclass
+class ReportConfig:
+    """How a sweep's report draws its figures."""
+
+    band: str = "ci"  # ci: the 95 % bootstrap CI of the mean over runs | sd: one SD over runs
+
+
+@dataclass
 class ObjectiveConfig:
     """What a job returns to a sweeper such as Optuna's (lower is better); null: its record."""
 
@@ -61,6 +68,7 @@ class DribbleConfig:
     figures: bool = True
     evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)
     fitness: FitnessConfig = field(default_factory=FitnessConfig)
+    report: ReportConfig = field(default_factory=ReportConfig)
     logger: Any = None  # the logger group: csv (default) | tensorboard | mlflow (dribble.loggers)
     objective: ObjectiveConfig = field(default_factory=ObjectiveConfig)
 
