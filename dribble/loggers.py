@@ -7,10 +7,10 @@ once it is done), never a step: the compiled episodes run exactly as without it.
 - tensorboard: ``tensorboardX.SummaryWriter`` event files under ``JOB_DIR/tensorboard`` (no torch):
   scalars ``PHASE/run_R/MEASURE`` per episode (the episode is the step), eps and beta of the training
   schedule, and the flattened config as hparams;
-- mlflow: a local tracking store, no server: ``sqlite:///SWEEP_OR_JOB_DIR/mlflow.db`` with the
-  artifacts beside it (``mlartifacts/``); one MLflow run per job (its flattened config as params, the
-  per-episode measures as metrics ``PHASE/run_R/MEASURE``, the job's tables and figures as artifacts),
-  nested under one run of the sweep.
+- mlflow: MLflow's local file store, no server: ``SWEEP_OR_JOB_DIR/mlruns``; one MLflow run per job (its
+  flattened config as params, the per-episode measures averaged over its runs and those of its test as
+  metrics ``train/MEASURE``, ``test/MEASURE``, the job's tables and figures as artifacts), nested under
+  one run of the sweep.
 """
 from __future__ import annotations
 
@@ -99,9 +99,14 @@ class TensorBoardLogger(Logger):
 
 
 class MLflowLogger(Logger):
-    """One MLflow run per job, nested under the sweep's run (created by the first job that needs it)."""
+    """One MLflow run per job in a local file store (no server, no database), nested under one run of
+    the sweep. Metrics are the per-episode measures averaged over the job's runs (``train/MEASURE``;
+    each run's own rows are in the ``episodes.parquet`` artifact) and the test protocol's episodes
+    (``test/MEASURE``): MLflow's client writes about 60 us a value, so a value per run and episode would
+    cost the paper's sweep a fifth of its time."""
 
     def __init__(self, cfg: dict, job_dir: Path, out: Any, sweep_dir: Path | None):
+        os.environ.setdefault("MLFLOW_ALLOW_FILE_STORE", "true")  # MLflow's own local store, kept for this use
         try:
             import mlflow
         except ImportError:
@@ -109,28 +114,28 @@ class MLflowLogger(Logger):
         self.mlflow = mlflow
         self.root = root = (Path(out) if out else (sweep_dir or Path(job_dir))).resolve()
         root.mkdir(parents=True, exist_ok=True)
-        with self._store():  # the jobs of a sweep share one database: one writer at a time
-            self.client = mlflow.tracking.MlflowClient(tracking_uri=f"sqlite:///{root / 'mlflow.db'}")
-            name = str(cfg.get("experiment_name", "default"))
+        self.client = mlflow.tracking.MlflowClient(tracking_uri=(root / "mlruns").as_uri())
+        name = str(cfg.get("experiment_name", "default"))
+        with self._store():  # the jobs of a sweep share the experiment and the sweep's run
             experiment = self.client.get_experiment_by_name(name)
-            self.experiment_id = (experiment.experiment_id if experiment else self.client.create_experiment(
-                name, artifact_location=(root / "mlartifacts").as_uri()))
+            self.experiment_id = experiment.experiment_id if experiment else self.client.create_experiment(name)
             tags = {"mlflow.runName": Path(job_dir).name}
             if sweep_dir:
                 tags["mlflow.parentRunId"] = self._sweep_run(Path(sweep_dir))
-            self.run_id = self.client.create_run(self.experiment_id, tags=tags).info.run_id
-            params = [mlflow.entities.Param(k[:250], str(v)[:500]) for k, v in flatten(cfg).items() if k != "store"]
-            for i in range(0, len(params), 100):
-                self.client.log_batch(self.run_id, params=params[i:i + 100])
+        self.run_id = self.client.create_run(self.experiment_id, tags=tags).info.run_id
+        params = [mlflow.entities.Param(k[:250], str(v)[:500]) for k, v in flatten(cfg).items() if k != "store"]
+        for i in range(0, len(params), 100):
+            self.client.log_batch(self.run_id, params=params[i:i + 100])
+        self.train: list[pd.DataFrame] = []
 
     def _store(self):
-        """An exclusive, waiting lock on the tracking database (fcntl, beside it)."""
+        """An exclusive, waiting lock on the store's shared entries (fcntl, beside it)."""
         import contextlib
         import fcntl
 
         @contextlib.contextmanager
         def held():
-            with open(self.root / "mlflow.db.lock", "a") as f:
+            with open(self.root / "mlruns.lock", "a") as f:
                 fcntl.flock(f, fcntl.LOCK_EX)
                 try:
                     yield
@@ -139,7 +144,7 @@ class MLflowLogger(Logger):
         return held()
 
     def _sweep_run(self, sweep_dir: Path) -> str:
-        """The sweep's run, shared by its jobs: its id is kept beside the database."""
+        """The sweep's run, shared by its jobs: its id is kept beside the store."""
         marker = self.root / "mlflow_sweep_run"
         if marker.exists():
             return marker.read_text().strip()
@@ -148,22 +153,26 @@ class MLflowLogger(Logger):
         return run.info.run_id
 
     def log_run(self, table, schedule=None):
+        if (table["phase"] == "train").all():
+            self.train.append(table)  # averaged over the runs when the job is done
+            return
+        self._log_series(table, "test")
+
+    def _log_series(self, rows: pd.DataFrame, phase: str) -> None:
         Metric = self.mlflow.entities.Metric
-        metrics = []
-        for (phase, run), rows in table.groupby(["phase", "run"], sort=False, observed=True):
-            steps = rows["episode"].to_numpy()
-            for m in MEASURES:
-                metrics += [Metric(f"{phase}/run_{run}/{m}", float(v), 0, int(s)) for s, v in zip(steps, rows[m])]
-        with self._store():
-            for i in range(0, len(metrics), 1000):
-                self.client.log_batch(self.run_id, metrics=metrics[i:i + 1000])
+        steps = rows["episode"].to_numpy()
+        metrics = [Metric(f"{phase}/{m}", float(v), 0, int(s)) for m in MEASURES for s, v in zip(steps, rows[m])]
+        for i in range(0, len(metrics), 1000):
+            self.client.log_batch(self.run_id, metrics=metrics[i:i + 1000])
 
     def finish(self, record, files):
-        with self._store():
-            for path in files:
-                if Path(path).exists():
-                    self.client.log_artifact(self.run_id, str(path))
-            self.client.set_terminated(self.run_id)
+        if self.train:
+            mean = pd.concat(self.train).groupby("episode", sort=True)[list(MEASURES)].mean().reset_index()
+            self._log_series(mean, "train")
+        for path in files:
+            if Path(path).exists():
+                self.client.log_artifact(self.run_id, str(path))
+        self.client.set_terminated(self.run_id)
 
 
 def make_logger(cfg, job_dir: Path, sweep_dir: Path | None) -> Logger:

@@ -39,7 +39,10 @@ def test_mlflow_runs_of_a_sweep_are_nested_and_hold_every_episode(tmp_path):
     out = tmp_path / "sweep"
     proc = dribble(tmp_path, "-m", "logger=mlflow", "q_init=zeros,optimistic", *JOB, f"hydra.sweep.dir={out}")
     assert proc.returncode == 0, proc.stderr[-3000:]
-    client = tracking.MlflowClient(tracking_uri=f"sqlite:///{out / 'mlflow.db'}")
+    import os
+
+    os.environ.setdefault("MLFLOW_ALLOW_FILE_STORE", "true")
+    client = tracking.MlflowClient(tracking_uri=(out / "mlruns").as_uri())
     experiment = client.get_experiment_by_name("default")
     runs = client.search_runs([experiment.experiment_id])
     parent = (out / "mlflow_sweep_run").read_text().strip()
@@ -48,10 +51,14 @@ def test_mlflow_runs_of_a_sweep_are_nested_and_hold_every_episode(tmp_path):
     episodes = load_table(out / "episodes.parquet")
     for name, run in jobs.items():
         assert run.data.params["q_init.name"] == ("zeros", "optimistic")[int(name)]
-        rows = episodes[(episodes["job"] == int(name)) & (episodes["phase"] == "train") & (episodes["run"] == 1)]
-        history = client.get_metric_history(run.info.run_id, "train/run_1/pct_t_fs")
-        assert [h.step for h in sorted(history, key=lambda h: h.step)] == rows["episode"].tolist()
-        assert [h.value for h in sorted(history, key=lambda h: h.step)] == pytest.approx(rows["pct_t_fs"].tolist())
+        mine = episodes[episodes["job"] == int(name)]
+        train = mine[mine["phase"] == "train"].groupby("episode")["pct_t_fs"].mean()  # over the runs
+        history = sorted(client.get_metric_history(run.info.run_id, "train/pct_t_fs"), key=lambda h: h.step)
+        assert [h.step for h in history] == train.index.tolist()
+        assert [h.value for h in history] == pytest.approx(train.tolist())
+        test = mine[mine["phase"] == "test"]
+        history = sorted(client.get_metric_history(run.info.run_id, "test/t_dp"), key=lambda h: h.step)
+        assert [h.value for h in history] == pytest.approx(test["t_dp"].tolist())
         artifacts = {a.path for a in client.list_artifacts(run.info.run_id)}
         assert {"episodes.parquet", "learning_curve.png"} <= artifacts
 

@@ -1,6 +1,7 @@
-# MLflow, no server: a sqlite tracking store and its artifacts in the sweep's folder (a single job's
-# folder, or `dir`); one MLflow run per job, nested under one run of the sweep: the flattened config as
-# params, per-episode metrics PHASE/run_R/MEASURE, the job's tables and figures as artifacts.
-#   pip install 'dribble[tracking]'; dribble -m logger=mlflow ...; mlflow ui --backend-store-uri sqlite:///SWEEP/mlflow.db
+# MLflow, no server: its local file store in the sweep's folder (a single job's folder, or `dir`):
+# SWEEP_DIR/mlruns. One MLflow run per job, nested under one run of the sweep: the flattened config as
+# params, the per-episode measures averaged over the job's runs (train/MEASURE) and its test episodes
+# (test/MEASURE) as metrics, the job's tables and figures as artifacts.
+#   pip install 'dribble[tracking]'; dribble -m logger=mlflow ...; MLFLOW_ALLOW_FILE_STORE=true mlflow ui --backend-store-uri SWEEP_DIR/mlruns
 name: mlflow
 dir: null
