@@ -1,6 +1,6 @@
 """The ``dribble`` command: a Hydra app whose job trains and tests one configuration.
 
-    dribble                                   # DL, zeros, original profile (conf/config.yaml)
+    dribble                                   # DL, zeros, original profile (dribble/conf/config.yaml)
     dribble q_init=optimistic learner.episodes=2000 simulator.noise=0.05
     dribble experiment=exp1_dl                # a whole experiment of the paper (a multirun)
     dribble -m q_init=zeros,optimistic hydra/launcher=joblib   # jobs side by side (docs/scaling.md)
@@ -29,7 +29,7 @@ from . import registry
 from .config import ConfigError, error_line, summarize
 
 log = logging.getLogger("dribble")
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+CONF_DIR = Path(__file__).resolve().parent / "conf"  # shipped in the package (and in its wheel)
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 BASIC_SWEEPER = "hydra._internal.core_plugins.basic_sweeper.BasicSweeper"
 

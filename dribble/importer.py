@@ -142,7 +142,7 @@ def compose(learner: str | None, method: str | None):
     except Exception as e:
         from .config import summarize
 
-        raise MatImportError(f"--method={method}: not a method of conf/method/ ({summarize(e)})") from None
+        raise MatImportError(f"--method={method}: not a method of dribble/conf/method/ ({summarize(e)})") from None
     if learner is not None and cfg.learner.name != learner:
         raise MatImportError(f"--method={method}: its learner is {cfg.learner.name}, not --learner={learner}")
     return cfg
@@ -295,7 +295,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="the variables to read, comma-separated, in agent order (vx,vy,vtheta); a.b is field b "
                              "of struct a (default: results.Qok_x,results.Qok_y,results.Qok_rot; rl_flc: "
                              "results.Qok_x, or the file's only variable)")
-    parser.add_argument("--method", default=None, help="the method of conf/method/ that learned the tables (e.g. "
+    parser.add_argument("--method", default=None, help="the method of dribble/conf/method/ that learned the tables (e.g. "
                         "nash_optimistic), recorded as the policy's config (default: the learner's defaults)")
     parser.add_argument("--origin", default=None, help="where the file came from, recorded in the header (e.g. "
                         "dleottau/Thesis-DRL@58ce140:resultsFull_Learn_NASh-TD-RL-Qi5.mat)")

@@ -1,4 +1,4 @@
-"""Every YAML file under conf/ composes into a valid job config; the paper profile does what it lists."""
+"""Every YAML file under dribble/conf/ composes into a valid job config; the paper profile does what it lists."""
 from __future__ import annotations
 
 import itertools

@@ -22,7 +22,7 @@ from dribble.app import BASIC_SWEEPER, THREAD_VARS, sweep_size
 from dribble.results import load_table
 
 SWEEP = ["q_init=zeros,optimistic", "learner.episodes=40", "runs=2"]
-PROGRESS = "++hydra.callbacks.progress._target_=dribble.app.SweepProgress"  # also set in conf/config.yaml
+PROGRESS = "++hydra.callbacks.progress._target_=dribble.app.SweepProgress"  # also set in dribble/conf/config.yaml
 LAUNCHERS = {
     "basic": [],
     "joblib": ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"],
