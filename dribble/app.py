@@ -219,9 +219,19 @@ def _alive(pid: int) -> bool:
             return False
 
 
+def version_line() -> str:
+    """``dribble --version``: dribble's version, and Hydra's and Python's, which it runs on."""
+    from . import __version__
+
+    return f"dribble {__version__} (Hydra {hydra.__version__}, Python {sys.version.split()[0]})"
+
+
 def main() -> None:
     import signal
 
+    if "--version" in sys.argv[1:]:  # Hydra's own --version would print only Hydra's
+        print(version_line())
+        return
     _single_threaded()  # before numpy and numba are imported, so that every worker inherits it
     registry.load_plugins()  # registers every plugin's config in Hydra's ConfigStore
     from .schema import store_schema

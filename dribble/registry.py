@@ -148,12 +148,27 @@ def _type_name(t: Any) -> str:
     return t if isinstance(t, str) else getattr(t, "__name__", repr(t))
 
 
+USAGE = f"""usage: dribble-plugins [-h] [KIND ...]
+
+Every registered plugin of the given kinds (default: all), with the class and package it comes from
+and its config fields with their defaults, as the keys a job overrides (transfer.spread=1.5).
+
+kinds: {', '.join(KINDS)}
+options:
+  -h, --help  show this help and exit"""
+
+
 def main(argv: list[str] | None = None) -> int:
     """``dribble-plugins [KIND ...]``: list the registered plugins (of the given kinds) with their configs."""
-    kinds = tuple(sys.argv[1:] if argv is None else argv) or KINDS
+    args = list(sys.argv[1:] if argv is None else argv)
+    if "-h" in args or "--help" in args:
+        print(USAGE)
+        return 0
+    kinds = tuple(args) or KINDS
     unknown = [k for k in kinds if k not in KINDS]
     if unknown:
-        print(f"dribble-plugins: unknown kind {unknown[0]!r}; expected one of {', '.join(KINDS)}", file=sys.stderr)
+        print(f"dribble-plugins: unknown kind {unknown[0]!r}; expected one of {', '.join(KINDS)} "
+              "(dribble-plugins --help)", file=sys.stderr)
         return 2
     try:
         print(describe(kinds))
