@@ -257,6 +257,10 @@ def error_line(e: BaseException, overrides: Sequence[str] = ()) -> str:
         return printable(f"{e.override}: expected an override key=value in Hydra's grammar ({_first_line(e)})")
     if isinstance(e, MissingConfigException) and e.missing_cfg_file and e.options:
         group, _, option = e.missing_cfg_file.rpartition("/")
+        from . import registry
+
+        if group in registry.KINDS and registry.unavailable_message(group, option):  # a plugin package failed to load
+            return printable(registry.unavailable_message(group, option))
         if group:
             return str(ConfigError(group, option, "one of " + ", ".join(e.options)))
     cause = e.__cause__

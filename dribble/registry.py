@@ -40,7 +40,24 @@ class Entry:
     package: str = ""  # the installed distribution whose entry point brought it in, with its version
 
 
+@dataclass(frozen=True)
+class Unavailable:
+    """An entry point whose package failed to import: its plugins are unavailable, the others work."""
+
+    entry_point: str  # its name in the dribble.plugins group
+    value: str  # the module it names
+    package: str  # the distribution and version, when known
+    error: str  # the exception, one line
+    plugins: tuple[tuple[str, str], ...] = ()  # (kind, name) its source registers, as far as can be read
+
+    @property
+    def line(self) -> str:
+        origin = f"{self.value}, from {self.package}" if self.package else self.value
+        return f"plugin package {self.entry_point!r} ({origin}) failed to load: {self.error}"
+
+
 _REGISTRY: dict[str, dict[str, Entry]] = {kind: {} for kind in KINDS}
+_UNAVAILABLE: dict[str, Unavailable] = {}
 _loaded = False
 _loading = ""  # the entry point being imported by load_plugins, credited to what it registers
 
@@ -73,19 +90,100 @@ def _store_config(kind: str, name: str, config_cls: type) -> None:
     ConfigStore.instance().store(group=kind, name=name, node=config_cls, provider="dribble")
 
 
+def _forget_config(kind: str, name: str) -> None:
+    from hydra.core.config_store import ConfigStore
+
+    ConfigStore.instance().repo.get(kind, {}).pop(f"{name}.yaml", None)
+
+
 def load_plugins() -> None:
-    """Import every package advertised in the ``dribble.plugins`` entry-point group (once)."""
+    """Import every package advertised in the ``dribble.plugins`` entry-point group (once).
+
+    A package that fails to import (a missing name, a syntax error, a name taken twice) is reported
+    in one line on stderr and kept in :func:`unavailable`: what it registered before failing is
+    withdrawn, and every other package and command goes on working.
+    """
     global _loaded, _loading
     if _loaded:
         return
     _loaded = True
     for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
         dist = getattr(ep, "dist", None)
-        _loading = f"{dist.name} {dist.version}" if dist is not None else ep.value
+        package = f"{dist.name} {dist.version}" if dist is not None else ""
+        _loading = package or ep.value
+        before = {kind: set(_REGISTRY[kind]) for kind in KINDS}
         try:
             ep.load()
+        except Exception as e:
+            registered = {(kind, name) for kind in KINDS for name in set(_REGISTRY[kind]) - before[kind]}
+            for kind, name in registered:  # withdrawn, and from Hydra's ConfigStore: selecting one fails at once
+                del _REGISTRY[kind][name]
+                _forget_config(kind, name)
+            error = " ".join(f"{type(e).__name__}: {e}".split())
+            found = registered | _registered_in_source(ep.value.split(":")[0])
+            bad = Unavailable(ep.name, ep.value, package, error, tuple(sorted(found)))
+            _UNAVAILABLE[ep.name] = bad
+            print(f"dribble: warning: {bad.line}; its plugins are unavailable", file=sys.stderr)
         finally:
             _loading = ""
+
+
+def unavailable() -> list[Unavailable]:
+    """The plugin packages that failed to load in this process."""
+    load_plugins()
+    return list(_UNAVAILABLE.values())
+
+
+def unavailable_plugin(kind: str, name: str) -> Unavailable | None:
+    """The failed package that provides plugin ``kind=name``, when its source shows it does."""
+    return next((u for u in unavailable() if (kind, name) in u.plugins), None)
+
+
+def unavailable_message(kind: str, name: str) -> str | None:
+    """One line for a job that selects ``kind=name`` when a package that failed to load explains it:
+    the package's own line when its source registers that name, else every failed package's line."""
+    broken = unavailable_plugin(kind, name)
+    if broken is not None:
+        return f"{kind}={name}: {broken.line}"
+    others = unavailable()
+    if not others:
+        return None
+    return f"{kind}={name}: not a registered {kind} (known: {', '.join(names(kind))}); " + "; ".join(
+        u.line for u in others)
+
+
+def _registered_in_source(module: str) -> set[tuple[str, str]]:
+    """``(kind, name)`` of each ``@register("kind", "name", ...)`` with literal arguments in the source
+    of ``module`` (every file, for a package), read without importing it."""
+    import ast
+    import importlib.util
+    from pathlib import Path
+
+    try:
+        spec = importlib.util.find_spec(module)
+    except (ImportError, ValueError):
+        return set()
+    if spec is None:
+        return set()
+    if spec.submodule_search_locations:
+        files = [f for root in spec.submodule_search_locations for f in Path(root).rglob("*.py")]
+    else:
+        files = [Path(spec.origin)] if spec.origin and spec.origin.endswith(".py") else []
+    found = set()
+    for f in files:
+        try:
+            tree = ast.parse(f.read_bytes())
+        except (SyntaxError, ValueError, OSError):
+            continue
+        for node in ast.walk(tree):
+            if not (isinstance(node, ast.Call) and len(node.args) >= 2):
+                continue
+            fn = node.func.attr if isinstance(node.func, ast.Attribute) else getattr(node.func, "id", "")
+            kind, name = node.args[:2]
+            if fn == "register" and all(isinstance(a, ast.Constant) and isinstance(a.value, str) for a in (kind, name)):
+                if kind.value in KINDS:
+                    found.add((kind.value, name.value))
+    return found
 
 
 def get(kind: str, name: str) -> Entry:
@@ -95,6 +193,9 @@ def get(kind: str, name: str) -> Entry:
     try:
         return _REGISTRY[kind][name]
     except KeyError:
+        broken = unavailable_plugin(kind, name)
+        if broken is not None:
+            raise RegistryError(unavailable_message(kind, name)) from None
         known = ", ".join(sorted(_REGISTRY[kind])) or "(none)"
         raise RegistryError(f"unknown {kind} plugin {name!r}; known {kind} plugins: {known}") from None
 
@@ -172,6 +273,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         print(describe(kinds))
+        broken = unavailable()
+        if broken:
+            print("\nunavailable:")
+            for u in broken:
+                shown = ", ".join(f"{k}={n}" for k, n in u.plugins if k in kinds)
+                print(f"  {u.line}" + (f"  (provides {shown})" if shown else ""))
     except BrokenPipeError:  # piped into head
         sys.stderr.close()
     return 0
