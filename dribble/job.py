@@ -30,7 +30,7 @@ from .measures import best_run_score, episode_measures, learning_summary
 from .results import (ResultFileError, atomic_write_bytes, atomic_write_text, file_digest, load_policy, read_json,
                       save_policy, save_table, write_json)
 from .interfaces import Simulator
-from .runner import Plugins, Progress, build, choose_engine, plugin_config, run_test_protocol, train
+from .runner import Plugins, Progress, build, choose_engine, engine_line, plugin_config, run_test_protocol, train
 
 log = logging.getLogger("dribble")
 PLUGIN_KINDS = ("simulator", "learner", "q_init", "transfer", "source")
@@ -230,6 +230,7 @@ class Job:
                                           f"machine has ({summarize(e)})") from None
         self.check_memory()  # before the compiled trainer copies the tables
         self.fast = choose_engine(self.plugins, cfg.engine)
+        log.info(engine_line(self.plugins, cfg.engine, self.fast))
         self.method = method_label(cfg)
         self.store = Path(cfg.store) if cfg.store else None
         self.given = None  # evaluate.policy: tables to test instead of training (arrays, header)

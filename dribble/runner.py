@@ -121,8 +121,45 @@ def choose_engine(plugins: Plugins, engine: str):
         return None
     fast = plugins.learner.compiled(plugins.simulator)
     if fast is None and engine == "fast":
-        raise ConfigError("engine", engine, "plugins with a compiled path (use engine=auto or engine=reference)")
+        raise ConfigError("engine", engine, f"plugins with a compiled path, but {no_kernel(plugins)} "
+                                            "(use engine=auto or engine=reference)")
     return fast
+
+
+def _has_kernel(plugin, method: str) -> bool:
+    """Whether ``plugin`` has a kernel spec that covers its ``method``: the class that defines the
+    method is the one that defines ``kernel_spec`` or above it (a subclass that overrides the method,
+    such as a simulator changing ``step``, runs in Python)."""
+    mro = type(plugin).__mro__
+    spec = next((c for c in mro if "kernel_spec" in vars(c)), None)
+    impl = next((c for c in mro if method in vars(c)), None)
+    return spec is not None and spec.__module__ != "dribble.interfaces" and impl is not None and issubclass(spec, impl)
+
+
+def no_kernel(plugins: Plugins) -> str:
+    """Which plugin keeps a job off the compiled path, e.g. ``transfer 'ppr' has no kernel``."""
+    learner = plugins.learner
+    if type(learner).compiled is Learner.compiled:
+        return f"learner {learner.plugin_name!r} has no compiled path"
+    if not _has_kernel(plugins.transfer, "select"):
+        return f"transfer {plugins.transfer.plugin_name!r} has no kernel"
+    if plugins.transfer.uses_source and not _has_kernel(plugins.source, "speeds"):
+        return f"source {plugins.source.plugin_name!r} has no kernel"
+    if not _has_kernel(plugins.simulator, "step"):
+        return f"simulator {plugins.simulator.plugin_name!r} has no kernel"
+    return f"learner {learner.plugin_name!r} has no compiled path for these plugins"
+
+
+def engine_line(plugins: Plugins, engine: str, fast) -> str:
+    """The path a job runs on and why, one line (logged once per job)."""
+    if fast is not None:
+        if _has_kernel(plugins.simulator, "step"):
+            return "engine: fast (compiled whole episodes)"
+        return (f"engine: fast (compiled agents; simulator {plugins.simulator.plugin_name!r} has no kernel "
+                "and steps in Python)")
+    if engine == "reference":
+        return "engine: reference (engine=reference: step by step through the Python interfaces)"
+    return f"engine: reference: {no_kernel(plugins)} (step by step in Python, tens of times slower)"
 
 
 class Progress:
