@@ -11,23 +11,71 @@ from dribble import registry
 gymnasium = pytest.importorskip("gymnasium")
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
-from dribble.adapters import action_grids, make_simulator  # noqa: E402
+from dribble.adapters import (ANGLE_BOUND, RHO_BOUND, action_grids, make_simulator, observation,  # noqa: E402
+                              observation_space)
 from dribble.adapters.gym import ENV_ID, DribbleEnv  # noqa: E402
 
 SIMULATORS = [n for n in registry.names("simulator") if registry.get("simulator", n).origin.startswith("dribble_plugins.")]
 
 
-def checked(fn, *args, **kwargs):
-    """Run an API checker; its advice on unbounded or unnormalized spaces is expected, so kept quiet."""
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*(infinity|normalized space).*")
-        return fn(*args, **kwargs)
+def warnings_of(fn, *args, **kwargs) -> list[str]:
+    """What an API checker warns about (it warns through the warnings module)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fn(*args, **kwargs)
+    return [str(w.message) for w in caught]
 
 
 @pytest.mark.parametrize("simulator", SIMULATORS)
-@pytest.mark.parametrize("action_type", ["discrete", "box"])
-def test_gymnasium_env_checker(simulator, action_type):
-    checked(check_env, DribbleEnv(simulator=simulator, action_type=action_type), skip_render_check=True)
+@pytest.mark.parametrize("action_mode", ["multidiscrete", "discrete", "normalized"])
+def test_gymnasium_env_checker_has_no_warnings(simulator, action_mode):
+    assert warnings_of(check_env, DribbleEnv(simulator=simulator, action_mode=action_mode), skip_render_check=True) == []
+
+
+def test_a_box_of_speeds_gets_only_the_advice_to_normalize():
+    [advice] = warnings_of(check_env, DribbleEnv(action_mode="speeds"), skip_render_check=True)
+    assert "symmetric and normalized space" in advice
+
+
+def test_observation_bounds_are_finite_and_hold_every_observation():
+    env = DribbleEnv(simulator_config={"noise": 0.15})
+    space = env.observation_space
+    assert np.isfinite(space.low).all() and np.isfinite(space.high).all()
+    assert space.low.tolist() == [0.0, -ANGLE_BOUND, -ANGLE_BOUND] and space.high[0] == RHO_BOUND
+    obs, _ = env.reset(seed=0)
+    policy = np.random.default_rng(0)
+    for _ in range(3000):
+        assert space.contains(obs)
+        obs, _, terminated, truncated, _ = env.step(policy.integers(0, 17, size=3))
+        if terminated or truncated:
+            obs, _ = env.reset()
+
+
+def test_a_rho_past_the_bound_is_clipped_to_it():
+    obs = observation(np.array([RHO_BOUND * 3, 10.0, -20.0]))
+    assert obs.tolist() == [RHO_BOUND, 10.0, -20.0] and observation_space().contains(obs)
+
+
+def test_the_joint_discrete_action_numbers_the_grids_as_the_centralized_learner():
+    env = DribbleEnv(action_mode="discrete")
+    assert env.action_space == gymnasium.spaces.Discrete(17 ** 3)
+    multi = DribbleEnv(action_mode="multidiscrete")
+    for joint in (0, 1, 17, 289, 4912, 2456):
+        i = env.indices(joint)
+        assert (i[0] * 17 + i[1]) * 17 + i[2] == joint
+        np.testing.assert_array_equal(env.speeds(joint), multi.speeds(i))
+    np.testing.assert_array_equal(env.speeds(4912), [100.0, 40.0, 40.0])
+    small = DribbleEnv(action_mode="discrete", actions={"vx": {"n": 5}, "vy": {"n": 3}})
+    assert small.action_space.n == 5 * 3 * 17 and small.indices(3 * 17 + 17 + 4) == (1, 1, 4)
+
+
+def test_normalized_actions_map_minus_one_to_one_onto_each_speed_range():
+    env = DribbleEnv(action_mode="normalized")
+    assert env.action_space.dtype == np.float32
+    assert env.action_space.low.tolist() == [-1.0] * 3 and env.action_space.high.tolist() == [1.0] * 3
+    np.testing.assert_array_equal(env.speeds(np.array([-1.0, -1.0, -1.0])), [0.0, -40.0, -40.0])
+    np.testing.assert_array_equal(env.speeds(np.array([1.0, 1.0, 1.0])), [100.0, 40.0, 40.0])
+    np.testing.assert_allclose(env.speeds(np.array([0.0, 0.5, -2.0])), [50.0, 20.0, -40.0])  # clipped to [-1, 1]
 
 
 def test_registered_id_makes_the_env():
@@ -61,7 +109,7 @@ def test_an_episode_is_the_simulator_episode_with_the_summed_reward():
 
 
 def test_box_actions_are_speeds_clipped_to_the_grids():
-    env = DribbleEnv(action_type="box")
+    env = DribbleEnv(action_mode="speeds")
     np.testing.assert_array_equal(env.action_space.low, [0.0, -40.0, -40.0])
     np.testing.assert_array_equal(env.speeds(np.array([150.0, -3.5, -90.0])), [100.0, -3.5, -40.0])
 
@@ -89,8 +137,9 @@ def test_unseeded_reset_continues_the_stream():
 def test_bad_arguments_are_refused():
     from dribble.config import ConfigError
 
-    with pytest.raises(ValueError, match="action_type='joint'"):
-        DribbleEnv(action_type="joint")
+    with pytest.raises(ValueError, match="action_mode='joint': expected one of multidiscrete, discrete, speeds, "
+                                         "normalized"):
+        DribbleEnv(action_mode="joint")
     with pytest.raises(ConfigError, match="simulator.noise=-1"):
         DribbleEnv(simulator_config={"noise": -1})
 
@@ -103,12 +152,27 @@ def pettingzoo():
 
 
 @pytest.mark.parametrize("simulator", SIMULATORS)
-def test_pettingzoo_parallel_api(pettingzoo, simulator):
+@pytest.mark.parametrize("action_mode", ["discrete", "speeds", "normalized"])
+def test_pettingzoo_parallel_api(pettingzoo, simulator, action_mode):
     from pettingzoo.test import parallel_api_test
 
     from dribble.adapters.pettingzoo import DribbleParallelEnv
 
-    checked(parallel_api_test, DribbleParallelEnv(simulator=simulator), num_cycles=300)
+    env = DribbleParallelEnv(simulator=simulator, action_mode=action_mode)
+    assert warnings_of(parallel_api_test, env, num_cycles=300) == []
+
+
+def test_pettingzoo_continuous_actions_are_each_agents_speed(pettingzoo):
+    from dribble.adapters.pettingzoo import DribbleParallelEnv
+
+    normalized = DribbleParallelEnv(action_mode="normalized")
+    assert normalized.action_space("x").shape == (1,) and normalized.action_space("x").dtype == np.float32
+    assert [normalized.speed(a, np.array([-1.0])) for a in ("x", "y", "theta")] == [0.0, -40.0, -40.0]
+    assert normalized.speed("x", np.array([0.5])) == 75.0
+    speeds = DribbleParallelEnv(action_mode="speeds")
+    assert speeds.action_space("theta").low.tolist() == [-40.0] and speeds.speed("y", np.array([55.0])) == 40.0
+    with pytest.raises(ValueError, match="action_mode='multidiscrete': expected one of discrete, speeds, normalized"):
+        DribbleParallelEnv(action_mode="multidiscrete")
 
 
 def test_each_agent_gets_its_own_reward_until_all_are_done(pettingzoo):

@@ -1,13 +1,16 @@
-"""Adapters to the RL ecosystem (the optional extra ``dribble[adapters]``: gymnasium, pettingzoo).
+"""Adapters to the RL ecosystem (the optional extra ``dribble-rl[adapters]``: gymnasium, pettingzoo).
 
-- :mod:`dribble.adapters.gym`: ``DribbleEnv``, a Gymnasium environment with one joint action
-  (``MultiDiscrete`` over the three action grids, or a ``Box`` of speeds), reward r_x + r_y + r_theta.
+- :mod:`dribble.adapters.gym`: ``DribbleEnv``, a Gymnasium environment with one joint action, reward
+  r_x + r_y + r_theta. ``action_mode``: ``multidiscrete`` (three grid indices, default), ``discrete``
+  (one joint index, ``Discrete(17^3)``, for DQN-style agents), ``speeds`` (a ``Box`` of speeds) or
+  ``normalized`` (a ``Box`` in [-1, 1] mapped to each speed range).
 - :mod:`dribble.adapters.pettingzoo`: ``DribbleParallelEnv``, a PettingZoo parallel environment with
-  the paper's three agents ``x``, ``y``, ``theta``, each with its own action grid and reward.
+  the paper's three agents ``x``, ``y``, ``theta``, each with its own action grid and reward;
+  ``action_mode`` ``discrete`` (default), ``speeds`` or ``normalized``, per agent.
 
 Both wrap any registered simulator (``kinematic``, ``physics``, or a plugin's), built and checked
-from its config exactly as a job builds it; observations are the simulator's (rho, gamma, phi).
-This module needs neither package; each adapter imports its own.
+from its config exactly as a job builds it; observations are the simulator's (rho, gamma, phi), in
+finite bounds (:func:`observation_space`). This module needs neither package; each adapter imports its own.
 """
 from __future__ import annotations
 
@@ -42,9 +45,32 @@ def action_grids(actions: Mapping[str, Any] | None = None) -> list[np.ndarray]:
     return [np.linspace(g.min, g.max, g.n) for g in (a.vx, a.vy, a.vtheta)]
 
 
+# rho: a distance on the field (8 m to the target, 6 m wide), so never near 20 m; an observation past it
+# is clipped to it, so that every observation lies in the space.
+RHO_BOUND = 20000.0
+
+
 def observation_space():
-    """(rho, gamma, phi): rho >= 0 (mm), angles within ANGLE_BOUND (deg)."""
+    """(rho, gamma, phi): rho in [0, RHO_BOUND] (mm), angles within ANGLE_BOUND (deg)."""
     from gymnasium import spaces
 
     return spaces.Box(low=np.array([0.0, -ANGLE_BOUND, -ANGLE_BOUND]),
-                      high=np.array([np.inf, ANGLE_BOUND, ANGLE_BOUND]), dtype=np.float64)
+                      high=np.array([RHO_BOUND, ANGLE_BOUND, ANGLE_BOUND]), dtype=np.float64)
+
+
+def observation(obs) -> np.ndarray:
+    """A copy of the simulator's observation, in :func:`observation_space` (rho clipped to RHO_BOUND)."""
+    out = np.array(obs, dtype=np.float64)
+    out[0] = min(out[0], RHO_BOUND)
+    return out
+
+
+def from_normalized(action, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Speeds for an action in [-1, 1] (clipped there): -1 is ``low``, 1 is ``high``, linearly between."""
+    a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+    return low + (a + 1.0) * 0.5 * (high - low)
+
+
+def check_mode(mode: str, modes: tuple[str, ...]) -> None:
+    if mode not in modes:
+        raise ValueError(f"action_mode={mode!r}: expected one of {', '.join(modes)}")

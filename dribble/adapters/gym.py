@@ -6,12 +6,20 @@
     obs, info = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
-- Observation: ``Box`` (rho mm, gamma deg, phi deg), float64, as the learners observe it.
-- Action (``action_type``): ``"discrete"`` (default) is ``MultiDiscrete([n_vx, n_vy, n_vtheta])``,
-  one index per speed grid of the learners' ``actions`` config (17 x 17 x 17 in the original
-  profile), the action set of both the decentralized agents and the centralized learner, so results
-  compare with the paper's. ``"box"`` is a ``Box`` of the requested speeds (vx, vy mm/s, vtheta
-  deg/s) within the grids' ranges, for continuous-action methods.
+- Observation: ``Box`` (rho mm in [0, 20000], gamma and phi deg in [-181.8, 181.8]), float64, as the
+  learners observe it (rho clipped to the bound, which an episode does not reach).
+- Action (``action_mode``), all on the speed grids of the learners' ``actions`` config (17 x 17 x 17
+  in the original profile) or their ranges:
+
+  ``multidiscrete`` (default): ``MultiDiscrete([n_vx, n_vy, n_vtheta])``, one index per grid, the
+  action set of the decentralized agents and of the centralized learner, so results compare with
+  the paper's.
+  ``discrete``: ``Discrete(n_vx * n_vy * n_vtheta)`` (4913), one joint index ``(i_vx * n_vy + i_vy) *
+  n_vtheta + i_vtheta``, the centralized learner's numbering: for DQN-style agents, which need one
+  discrete action.
+  ``speeds``: a ``Box`` of the requested speeds (vx, vy mm/s, vtheta deg/s) within the grids' ranges.
+  ``normalized``: a float32 ``Box`` in [-1, 1]^3, mapped linearly to each speed range (-1 the grid's
+  first speed, 1 its last): for continuous-action methods, which expect a normalized space.
 - Reward: r_x + r_y + r_theta (the centralized learner's reward); ``info["rewards"]`` has the three.
 - ``terminated``: goal, ball lost or left the field; ``truncated``: the simulator's time limit.
   ``info`` also has ``fault`` (ground truth, for %t_FS), ``termination`` and ``speeds``.
@@ -26,51 +34,66 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from . import action_grids, make_simulator, observation_space
+from . import action_grids, check_mode, from_normalized, make_simulator, observation, observation_space
 
 ENV_ID = "dribble/Dribble-v0"
+ACTION_MODES = ("multidiscrete", "discrete", "speeds", "normalized")
 
 
 class DribbleEnv(gymnasium.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, simulator: str = "kinematic", simulator_config: Mapping[str, Any] | None = None,
-                 actions: Mapping[str, Any] | None = None, action_type: str = "discrete",
+                 actions: Mapping[str, Any] | None = None, action_mode: str = "multidiscrete",
                  render_mode: str | None = None):
-        if action_type not in ("discrete", "box"):
-            raise ValueError(f"action_type={action_type!r}: expected discrete or box")
+        check_mode(action_mode, ACTION_MODES)
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r}: expected None (use dribble-replay to draw an episode)")
         self.sim = make_simulator(simulator, simulator_config)
         self.grids = action_grids(actions)
-        self.action_type = action_type
+        self.sizes = [len(g) for g in self.grids]
+        self.low = np.array([g[0] for g in self.grids])
+        self.high = np.array([g[-1] for g in self.grids])
+        self.action_mode = action_mode
         self.observation_space = observation_space()
-        if action_type == "discrete":
-            self.action_space = spaces.MultiDiscrete([len(g) for g in self.grids])
+        if action_mode == "multidiscrete":
+            self.action_space = spaces.MultiDiscrete(self.sizes)
+        elif action_mode == "discrete":
+            self.action_space = spaces.Discrete(int(np.prod(self.sizes)))
+        elif action_mode == "speeds":
+            self.action_space = spaces.Box(low=self.low, high=self.high, dtype=np.float64)
         else:
-            self.action_space = spaces.Box(low=np.array([g[0] for g in self.grids]),
-                                           high=np.array([g[-1] for g in self.grids]), dtype=np.float64)
+            self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(3,), dtype=np.float32)
         self.render_mode = render_mode
+
+    def indices(self, joint: int) -> tuple[int, int, int]:
+        """The three grid indices (i_vx, i_vy, i_vtheta) of a joint index of ``action_mode="discrete"``."""
+        _, n_vy, n_th = self.sizes
+        joint = int(joint)
+        return joint // (n_vy * n_th), (joint // n_th) % n_vy, joint % n_th
 
     def speeds(self, action) -> np.ndarray:
         """Requested (vx, vy, vtheta) for an action of ``action_space``."""
-        if self.action_type == "discrete":
+        if self.action_mode == "multidiscrete":
             return np.array([g[int(a)] for g, a in zip(self.grids, action)])
-        return np.clip(np.asarray(action, dtype=np.float64), self.action_space.low, self.action_space.high)
+        if self.action_mode == "discrete":
+            return np.array([g[i] for g, i in zip(self.grids, self.indices(action))])
+        if self.action_mode == "speeds":
+            return np.clip(np.asarray(action, dtype=np.float64), self.low, self.high)
+        return from_normalized(action, self.low, self.high)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self.sim.np_random = self.np_random  # one stream: unseeded resets continue it
         obs, info = self.sim.reset()
-        return np.asarray(obs, dtype=np.float64), dict(info)
+        return observation(obs), dict(info)
 
     def step(self, action):
         speeds = self.speeds(action)
         obs, rewards, terminated, truncated, info = self.sim.step(speeds)
         rewards = np.asarray(rewards, dtype=np.float64)
         info = {**info, "rewards": rewards, "speeds": speeds}
-        return np.asarray(obs, dtype=np.float64), float(rewards[0] + rewards[1] + rewards[2]), bool(terminated), \
-            bool(truncated), info
+        return observation(obs), float(rewards[0] + rewards[1] + rewards[2]), bool(terminated), bool(truncated), info
 
 
 if ENV_ID not in gymnasium.registry:

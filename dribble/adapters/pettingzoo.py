@@ -8,8 +8,11 @@
         observations, rewards, terminations, truncations, infos = env.step(actions)
 
 - Agents ``x``, ``y``, ``theta`` (one per speed component, MODEL.md, Learning), acting at once on
-  one state: each observes the shared (rho, gamma, phi) and picks an index of its own speed grid
-  (``Discrete(17)`` each in the original profile).
+  one state: each observes the shared (rho, gamma, phi), in finite bounds as ``DribbleEnv``'s, and
+  acts on its own speed (``action_mode``): ``discrete`` (default), an index of its speed grid
+  (``Discrete(17)`` each in the original profile); ``speeds``, a one-element ``Box`` of its speed
+  within the grid's range; ``normalized``, a one-element float32 ``Box`` in [-1, 1] mapped linearly
+  to that range.
 - Rewards: each agent its own, r_x, r_y, r_theta (MODEL.md, Rewards).
 - All three terminate (goal, ball lost, left the field) or are truncated (time limit) together;
   after that ``agents`` is empty until the next ``reset``. ``infos`` carry ``fault`` and ``termination``.
@@ -25,14 +28,18 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from ..interfaces import AGENTS
-from . import action_grids, make_simulator, observation_space
+from . import action_grids, check_mode, from_normalized, make_simulator, observation, observation_space
+
+ACTION_MODES = ("discrete", "speeds", "normalized")
 
 
 class DribbleParallelEnv(ParallelEnv):
     metadata = {"name": "dribble_v0", "render_modes": []}
 
     def __init__(self, simulator: str = "kinematic", simulator_config: Mapping[str, Any] | None = None,
-                 actions: Mapping[str, Any] | None = None, render_mode: str | None = None):
+                 actions: Mapping[str, Any] | None = None, action_mode: str = "discrete",
+                 render_mode: str | None = None):
+        check_mode(action_mode, ACTION_MODES)
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r}: expected None (use dribble-replay to draw an episode)")
         self.sim = make_simulator(simulator, simulator_config)
@@ -41,7 +48,14 @@ class DribbleParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         self.render_mode = render_mode
         self._observation_space = observation_space()
-        self._action_spaces = {a: spaces.Discrete(len(g)) for a, g in self.grids.items()}
+        self.action_mode = action_mode
+        if action_mode == "discrete":
+            self._action_spaces = {a: spaces.Discrete(len(g)) for a, g in self.grids.items()}
+        elif action_mode == "speeds":
+            self._action_spaces = {a: spaces.Box(low=g[0], high=g[-1], shape=(1,), dtype=np.float64)
+                                   for a, g in self.grids.items()}
+        else:
+            self._action_spaces = {a: spaces.Box(low=-1.0, high=1.0, shape=(1,), dtype=np.float32) for a in self.grids}
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str):
@@ -56,13 +70,22 @@ class DribbleParallelEnv(ParallelEnv):
             self.sim.np_random = np.random.default_rng(seed)
         self.agents = list(self.possible_agents)
         obs, info = self.sim.reset()
-        return {a: np.asarray(obs, dtype=np.float64) for a in self.agents}, {a: dict(info) for a in self.agents}
+        return {a: observation(obs) for a in self.agents}, {a: dict(info) for a in self.agents}
 
-    def step(self, actions: Mapping[str, int]):
-        speeds = np.array([self.grids[a][int(actions[a])] for a in self.possible_agents])
+    def speed(self, agent: str, action) -> float:
+        """The requested speed of ``agent`` for an action of its ``action_space``."""
+        g = self.grids[agent]
+        if self.action_mode == "discrete":
+            return float(g[int(action)])
+        if self.action_mode == "speeds":
+            return float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], g[0], g[-1]))
+        return float(from_normalized(np.asarray(action).reshape(-1)[0], g[0], g[-1]))
+
+    def step(self, actions: Mapping[str, Any]):
+        speeds = np.array([self.speed(a, actions[a]) for a in self.possible_agents])
         obs, rewards, terminated, truncated, info = self.sim.step(speeds)
         agents = self.agents
-        observations = {a: np.asarray(obs, dtype=np.float64) for a in agents}
+        observations = {a: observation(obs) for a in agents}
         reward = {a: float(rewards[i]) for i, a in enumerate(self.possible_agents) if a in agents}
         terminations = {a: bool(terminated) for a in agents}
         truncations = {a: bool(truncated) for a in agents}
