@@ -97,3 +97,33 @@ def test_a_bad_value_is_refused_naming_the_key(installed, tmp_path):
                          env=installed, cwd=tmp_path)
     assert out.returncode == 1
     assert "q_init.high=0.0: expected a number > q_init.low=1.0" in out.stderr
+
+
+def composed(args, env, cwd) -> str:
+    """The job config ``dribble ARGS`` composes (``--cfg job``), without running it."""
+    return run([sys.executable, "-m", "dribble", *args, "--cfg", "job"], env, cwd)
+
+
+def test_its_config_store_entry_is_a_method(installed, tmp_path):
+    text = composed(["method=dl_uniform_random"], installed, tmp_path)
+    assert "name: uniform_random\n  low: -0.5\n  high: 0.5" in text and "label: DL uniform random" in text
+
+
+def test_its_own_config_folder_on_the_search_path(installed, tmp_path):
+    text = composed(["hydra.searchpath=[pkg://dribble_uniform_random.conf]", "method=dl_uniform_wide"], installed,
+                    tmp_path)
+    assert "name: uniform_random\n  low: -3.0\n  high: 3.0" in text and "label: DL uniform wide" in text
+
+
+@pytest.mark.parametrize("how", ["--config-dir", "hydra.searchpath"])
+def test_a_users_config_folder(installed, tmp_path, how):
+    """A folder of the user's own configs, in dribble's groups, next to the ones dribble ships."""
+    (tmp_path / "myconf" / "method").mkdir(parents=True)
+    (tmp_path / "myconf" / "method" / "my_nash.yaml").write_text(
+        "# @package _global_\ndefaults:\n  - override /transfer: nash\n  - override /q_init: uniform_random\n"
+        "simulator:\n  noise: 0.1\nlabel: my NASh\n")
+    folder = tmp_path / "myconf"
+    args = ["--config-dir", str(folder)] if how == "--config-dir" else [f"hydra.searchpath=[file://{folder}]"]
+    text = composed(args + ["method=my_nash"], installed, tmp_path)
+    assert "label: my NASh" in text and "name: nash" in text and "name: uniform_random" in text
+    assert "\nruns: 5\n" in text and "\nengine: auto\n" in text  # dribble's config.yaml is still the primary config

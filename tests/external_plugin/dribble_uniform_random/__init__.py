@@ -33,3 +33,18 @@ class UniformRandom(QInit):
     def initial(self, shape):
         rng = np.random.default_rng([self.cfg.seed, *shape])
         return rng.uniform(self.cfg.low, self.cfg.high, size=shape)
+
+
+# A method config of this package, selectable as method=dl_uniform_random with no YAML file in dribble:
+# a ConfigStore entry in the method group, written when dribble imports the package (before it
+# composes any config). The package's YAML folder conf/ is another way: hydra.searchpath=[pkg://dribble_uniform_random.conf].
+def _store_method() -> None:
+    from hydra.core.config_store import ConfigStore
+
+    ConfigStore.instance().store(
+        group="method", name="dl_uniform_random", package="_global_", provider="dribble_uniform_random",
+        node={"defaults": [{"override /q_init": "uniform_random"}],
+              "q_init": {"low": -0.5, "high": 0.5}, "label": "DL uniform random"})
+
+
+_store_method()
