@@ -78,7 +78,11 @@ def test_every_job_of_an_experiment_sweep_composes(compose_config, resolved, nam
     axes = []
     for key, value in params.items():
         override = parser.parse_override(f"{key}={value}")
-        choices = list(override.sweep_string_iterator()) if override.is_sweep_override() else [str(value)]
+        if override.is_interval_sweep():  # a search space (Optuna's sweeper): its two ends
+            interval = override.value()
+            choices = [str(interval.start), str(interval.end)]
+        else:
+            choices = list(override.sweep_string_iterator()) if override.is_sweep_override() else [str(value)]
         axes.append([f"{override.get_key_element()}={c}" for c in choices])
     jobs = list(itertools.product(*axes))
     for job in jobs:
