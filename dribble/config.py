@@ -300,3 +300,18 @@ class PluginConfig:
     """Base of every plugin config: ``name`` selects the registered plugin."""
 
     name: str = "?"
+
+
+def _positive_int(v: Any) -> str | None:
+    return None if isinstance(v, int) and not isinstance(v, bool) and v > 0 else "an integer > 0"
+
+
+@dataclass
+class LearnerConfig(PluginConfig):
+    """Base of every learner config: what the job needs of any learner, its exploration schedule
+    eps_k = exp(-(k - eps_offset) kappa / K) over K = ``episodes`` training episodes (beta = eps)."""
+
+    episodes: int = field(2000, check=_positive_int, doc="training episodes K per run")
+    eps_kappa: float = field(23.965858, check=nonneg, doc="eps_k = exp(-(k - eps_offset) kappa / K); 8 ln 20")
+    eps_offset: int = field(1, check=lambda v: None if v in (0, 1) else "0 or 1",
+                            doc="1: the original's (k - 1); 0: the paper's k")

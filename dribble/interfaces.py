@@ -1,8 +1,13 @@
 """The five plugin kinds. Each is a small abstract class; plugins implement it in plain Python.
 
-A built-in plugin may also expose a ``kernel_spec()`` (plain numeric arrays); when every plugin of
-a job has one, the learner runs whole episodes in compiled code (see ``dribble_plugins.fast``).
-A plugin without it still works: the runner then drives it step by step through these methods.
+A plugin may also expose a ``kernel_spec()``: the named record (a ``typing.NamedTuple``) its
+compiled kernel runs on, or None. It is the only test for the fast path: a learner whose
+transfer and source (and simulator, for whole compiled episodes) have one runs compiled
+(``Learner.compiled``); a plugin without one still works, driven step by step through these
+methods by the episode protocol (``dribble.protocol``).
+
+Each plugin also describes itself (``label``, ``describe()``): how tables and figures name it,
+and, for the learner, the method the job's plugins make together (``Learner.describe_method``).
 
 Observations are ``np.ndarray([rho, gamma, phi])`` (mm, degrees), speeds ``[vx, vy, vtheta]``
 (mm/s, deg/s), rewards ``[r_x, r_y, r_theta]``, one per decentralized agent.
@@ -17,17 +22,25 @@ import numpy as np
 # Termination reasons, in the order the simulator tests them; code 0 means "still running".
 TERMINATIONS = ("running", "goal", "ball_lost", "left_field", "time_limit")
 AGENTS = ("x", "y", "theta")
+# the field of MODEL.md, for a simulator that does not say otherwise (``Simulator.field_geometry``)
+FIELD_GEOMETRY = {"target": (8000.0, 0.0), "goal_x": 6000.0, "field_half_width": 3000.0,
+                  "thresholds": (250.0, 15.0, 15.0), "ball_radius": 32.5}
 
 
 class Plugin:
     plugin_name = "?"  # set by ``registry.register``
+    label: str | None = None  # how a method's name writes this plugin; None: its registered name
 
     def __init__(self, cfg: Any):
         self.cfg = cfg
 
     def kernel_spec(self) -> Any:
-        """Numeric description for the compiled fast path, or None (generic path only)."""
+        """The named record of the compiled fast path, or None (the step-by-step path only)."""
         return None
+
+    def describe(self) -> dict[str, Any]:
+        """What tables and reports need to know of this plugin: its name and its label."""
+        return {"name": self.plugin_name, "label": self.plugin_name if self.label is None else self.label}
 
 
 class Simulator(Plugin, ABC):
@@ -56,6 +69,16 @@ class Simulator(Plugin, ABC):
     @abstractmethod
     def step(self, speeds: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, bool, dict]: ...
 
+    def state_layout(self) -> dict[str, int] | None:
+        """Where ``x``, ``y``, ``theta``, ``ball_x``, ``ball_y`` (and any other quantity) sit in
+        ``self.world``, for replays; None: the simulator keeps no such state."""
+        return None
+
+    def field_geometry(self) -> dict[str, Any]:
+        """The field a replay draws: ``target`` (x, y), ``goal_x``, ``field_half_width`` (mm),
+        the fault ``thresholds`` (rho mm, gamma and phi degrees) and ``ball_radius`` (mm)."""
+        return dict(FIELD_GEOMETRY)
+
 
 class QInit(Plugin, ABC):
     """Initial values of the action-value tables."""
@@ -65,7 +88,14 @@ class QInit(Plugin, ABC):
 
 
 class Source(Plugin, ABC):
-    """A knowledge source: a controller suggesting speeds for an observation."""
+    """A knowledge source: a controller suggesting speeds for an observation.
+
+    ``default``: the source a transfer takes unless told otherwise, left out of a method's name."""
+
+    default = False
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.plugin_name, "label": self.label or f"{self.plugin_name.capitalize()} source"}
 
     @abstractmethod
     def speeds(self, obs: np.ndarray) -> np.ndarray: ...
@@ -110,13 +140,40 @@ class Learner(Plugin, ABC):
         """False for learners with nothing to learn (a source driving alone)."""
         return True
 
+    @abstractmethod
     def policy(self) -> dict[str, np.ndarray]:
         """Arrays that reproduce the learned behaviour (stored as ``.npz``)."""
-        return {}
 
+    @abstractmethod
     def load_policy(self, arrays: dict[str, np.ndarray]) -> None:
-        pass
+        """Take the arrays of :meth:`policy` (the test protocol, replays, the store); refuse ones that
+        do not fit with a ``ValueError``."""
 
     def compiled(self, simulator: Simulator) -> Any:
-        """A compiled trainer for this learner with these plugins, or None for the generic path."""
+        """A compiled trainer for this learner with these plugins, or None for the generic path.
+
+        Built only from the plugins' ``kernel_spec()`` records: an object with ``begin_run()`` and
+        ``run(eps, beta, learn, rng) -> stats`` (``dribble.protocol.STATS``)."""
         return None
+
+    # -- what the job's plugins make together --------------------------------------------------
+    def method_base(self) -> str:
+        """The method's name without its initialization: this learner's label and the transfer's."""
+        return f"{self.describe()['label']} {self.transfer.describe()['label'] or 'DL'}"
+
+    def method_label(self) -> str:
+        """The method's name as the paper writes it: "DL zeros", "NASh optimistic", "Best source"."""
+        label = f"{self.method_base()} {self.q_init.describe()['label']}"
+        if self.transfer.uses_source and not self.source.default:
+            label += f" ({self.source.plugin_name} source)"
+        return label
+
+    def method_family(self) -> str:
+        """The group of methods this one is compared within (a figure's family): by default the learner."""
+        return self.plugin_name
+
+    def describe_method(self) -> dict[str, Any]:
+        """The method's label and family, and the plugins' own descriptions (``job.json``, ``method``)."""
+        plugins = {"learner": self, "transfer": self.transfer, "q_init": self.q_init, "source": self.source}
+        return {"label": self.method_label(), "family": self.method_family(),
+                "plugins": {kind: p.describe() for kind, p in plugins.items()}}

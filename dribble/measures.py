@@ -1,7 +1,7 @@
 """Per-episode measures (MODEL.md, Measures) from the raw statistics of either path.
 
-Raw statistics per episode (float64[7]): steps, fault steps, the three reward sums, the
-termination code, and the agent (1-3) whose update went non-finite (0 when none).
+Raw statistics per episode (``dribble.protocol.STATS``): steps, fault steps, the three reward
+sums, the termination code, and the agent (1-3) whose update went non-finite (0 when none).
 """
 from __future__ import annotations
 
@@ -11,10 +11,7 @@ import numpy as np
 import pandas as pd
 
 from .interfaces import TERMINATIONS
-
-STEPS, FAULTS, R_X, R_Y, R_TH, TERM, BAD_AGENT = range(7)
-N_STATS = 7
-MEASURES = ("t_dp", "pct_t_fs", "reward_x", "reward_y", "reward_theta", "fitness", "steps", "termination")
+from .protocol import BAD_AGENT, FAULTS, N_STATS, R_TH, R_X, R_Y, STATS, STEPS, TERM  # noqa: F401
 
 
 def fitness(t_dp, pct_t_fs, t_dp_max: float):

@@ -1,8 +1,9 @@
 """Build a job's plugins from its config and run episodes, on the fast path when there is one.
 
-The generic path drives any plugins through their Python interfaces, one step at a time; the
-compiled path runs chunks of whole episodes. Both return the same raw statistics
-(``measures.N_STATS`` per episode).
+Both paths are executions of the one episode protocol (``dribble.protocol``): the generic path
+runs it in Python, driving any plugins through their interfaces one step at a time; the compiled
+path runs it compiled, in chunks of whole episodes. Both return the same raw statistics
+(``protocol.STATS`` per episode).
 """
 from __future__ import annotations
 
@@ -18,7 +19,8 @@ from omegaconf import DictConfig, OmegaConf
 from . import registry
 from .config import ConfigError, from_omegaconf, lookup, refuse_reserved_keys, summarize, validate
 from .interfaces import AGENTS, TERMINATIONS, Learner, QInit, Simulator, Source, Transfer
-from .measures import BAD_AGENT, FAULTS, N_STATS, R_TH, R_X, R_Y, STEPS, TERM
+from . import protocol
+from .protocol import BAD_AGENT, FAULTS, N_STATS, R_TH, R_X, R_Y, STEPS, TERM
 from .schedules import epsilon
 from .seeding import run_streams
 
@@ -88,27 +90,16 @@ def build(cfg: DictConfig) -> Plugins:
     return Plugins(built["simulator"], learner, built["q_init"], built["transfer"], built["source"])
 
 
-def generic_episodes(sim: Simulator, learner: Learner, eps, beta, learn: bool, start: int = 0) -> np.ndarray:
-    """Episodes driven step by step through the plugin interfaces (the reference path)."""
+def generic_episodes(sim: Simulator, learner: Learner, eps, beta, learn: bool, start: int = 0,
+                     on_step=None) -> np.ndarray:
+    """Episodes driven step by step through the plugin interfaces (the reference path): the episode
+    protocol in Python, one episode at a time, each checked for non-finite values before the next.
+    ``on_step(simulator, speeds, obs, rewards, info)`` sees every step (``protocol.SimulatorWorld``)."""
     out = np.zeros((len(eps), N_STATS))
+    world, agents = protocol.SimulatorWorld(sim, on_step), protocol.LearnerAgents(learner)
+    eps, beta = np.asarray(eps, dtype=np.float64), np.asarray(beta, dtype=np.float64)
     for e in range(len(eps)):
-        obs, _ = sim.reset()
-        speeds = learner.begin_episode(obs, float(eps[e]), float(beta[e]), learn)
-        steps = 0
-        while True:
-            obs, r, terminated, truncated, info = sim.step(speeds)
-            steps += 1
-            out[e, R_X] += r[0]
-            out[e, R_Y] += r[1]
-            out[e, R_TH] += r[2]
-            if info["fault"]:
-                out[e, FAULTS] += 1.0
-            if terminated or truncated:
-                learner.end_episode(obs, r, terminated)
-                out[e, STEPS] = steps
-                out[e, TERM] = TERMINATIONS.index(info["termination"])
-                break
-            speeds = learner.step(obs, r)
+        protocol.run_episodes(world, sim.np_random, agents, None, eps[e:e + 1], beta[e:e + 1], learn, out[e:e + 1])
         check_finite(learner, out[: e + 1], start)  # stop at the episode whose values went non-finite
     return out
 
@@ -175,22 +166,23 @@ def run_episodes(plugins: Plugins, fast, eps, beta, learn: bool, agent_rng, chun
 def check_finite(learner: Learner, stats: np.ndarray, start: int) -> None:
     """Stop a run whose Q values or measures went NaN or infinite, naming the episode and the agent.
 
-    ``stats`` holds episodes ``start + 1 ...``. The compiled path stops at the first TD error that
-    is not finite and marks that episode's agent (``BAD_AGENT``); the step-by-step path is checked
-    here, measures per episode and the learner's tables at the end of the chunk. Raising before the
+    ``stats`` holds episodes ``start + 1 ...``. A measure that is not finite (a reward) is named
+    first, as the cause; then the agent whose TD error went non-finite (``BAD_AGENT``: compiled
+    agents stop the episode there); then the learner's tables (a Python learner's are checked
+    after every episode, compiled ones at the end of the chunk). Raising before the
     job writes anything keeps NaN out of every table and policy file.
     """
+    rows, cols = np.nonzero(~np.isfinite(stats[:, :TERM]))
+    if len(rows):
+        e, c = int(rows[0]), int(cols[0])
+        what = f"agent {AGENTS[c - R_X]}'s reward" if c in (R_X, R_Y, R_TH) else ("the step count", "the fault count")[c]
+        raise NumericalError(f"episode {start + e + 1}: {what} is {stats[e, c]}; stopping before writing results")
     bad = np.nonzero(stats[:, BAD_AGENT])[0]
     if len(bad):
         e = int(bad[0])
         agent = AGENTS[int(stats[e, BAD_AGENT]) - 1]
         raise NumericalError(f"episode {start + e + 1}: agent {agent} produced a non-finite TD error "
                              "(a Q value or a reward went NaN or infinite); stopping before writing results")
-    rows, cols = np.nonzero(~np.isfinite(stats[:, :TERM]))
-    if len(rows):
-        e, c = int(rows[0]), int(cols[0])
-        what = f"agent {AGENTS[c - R_X]}'s reward" if c in (R_X, R_Y, R_TH) else ("the step count", "the fault count")[c]
-        raise NumericalError(f"episode {start + e + 1}: {what} is {stats[e, c]}; stopping before writing results")
     for name, table in learner.policy().items():
         table = np.asarray(table)
         if table.dtype.kind != "f" or np.isfinite(table).all():

@@ -15,6 +15,7 @@ from dribble.runner import build, choose_engine
 from dribble.runner import train as run_train
 from dribble_plugins.learners import sarsa
 from dribble_plugins.learners.centralized import CentralizedConfig, CentralizedLearner, trace_capacity
+from dribble_plugins.learners.config import SarsaConfig
 from dribble_plugins.learners.decentralized import DecentralizedConfig
 
 
@@ -28,7 +29,7 @@ def train(cfg, engine: str, episodes: int, seed: int = 0):
 
 def test_registered_with_every_decentralized_field():
     entry = registry.get("learner", "centralized")
-    assert entry.cls is CentralizedLearner and issubclass(entry.config_cls, DecentralizedConfig)
+    assert entry.cls is CentralizedLearner and issubclass(entry.config_cls, SarsaConfig)
     names = {f.name for f in dataclasses.fields(DecentralizedConfig)}
     assert names == {f.name for f in dataclasses.fields(CentralizedConfig)}
 
@@ -117,18 +118,16 @@ def test_trace_list_never_outgrows_its_capacity(k_max, gl, cutoff):
     n_features, n_actions = 4000, 30  # a step revisits no (feature, action) of a live trace
     cap = trace_capacity(k_max, gl, cutoff, n_features, n_actions)
     assert cap < n_features * n_actions
-    tf = np.zeros((1, n_features * n_actions), dtype=np.int64)
-    ta, te, tn = np.zeros_like(tf), np.zeros((1, n_features * n_actions)), np.zeros(1, dtype=np.int64)
-    pos = np.full((1, n_features, n_actions), -1, dtype=np.int64)
+    t = sarsa.sparse_traces(1, n_features, n_actions)
     W = np.zeros((1, n_features, n_actions))
     peak = 0
     lifetime = int(np.log(cutoff) / np.log(gl)) + 1
     for step in range(2 * lifetime + 10):  # past the steady state, where marks and drops balance
         first = (step * k_max) % n_features
         idx = (first + np.arange(k_max)) % n_features
-        sarsa.mark(0, idx, np.ones(k_max), k_max, step % n_actions, tf, ta, te, tn, pos)
-        peak = max(peak, int(tn[0]))
-        sarsa.apply(0, W, 0.1, gl, cutoff, tf, ta, te, tn, pos)
+        sarsa.mark(0, idx, np.ones(k_max), k_max, step % n_actions, t)
+        peak = max(peak, int(t.count[0]))
+        sarsa.apply(0, W, 0.1, gl, cutoff, t)
     assert peak <= cap
     assert peak > cap - 3 * k_max  # and the bound is tight (at most the rounding margin)
 

@@ -208,7 +208,7 @@ def test_walk_engine_rate_limit_per_step(exact):
 
 def test_walk_engine_limits_follow_vmax(make_simulator):
     sim = make_simulator(vmax=[150.0, 50.0, 45.0], vmin=[1.0, -50.0, -45.0])
-    assert sim.p[m.P_DMAX:m.P_DMAX + 3].tolist() == [150.0 * (1 / 3), 50.0 * (1 / 3), 22.5]
+    assert list(sim.p.dmax) == [150.0 * (1 / 3), 50.0 * (1 / 3), 22.5]
 
 
 def test_walk_engine_small_changes_are_reached_in_one_step(exact):
@@ -312,7 +312,7 @@ def test_reward_x_penalty_matches_the_originals_octave_value(make_simulator):
 
 
 def test_the_original_profile_computes_the_least_squares_penalty(make_simulator):
-    assert make_simulator().p[m.P_RX_PENALTY] == m.RX_LSQ
+    assert make_simulator().p.rx_penalty == m.RX_LSQ
 
 
 @pytest.mark.parametrize("phi, expected", [(0.0, 2.0), (2.25, 1.5), (-2.25, 1.5), (-4.5, 1.0), (5.0, -1.0)])
@@ -469,4 +469,4 @@ def test_reset_without_a_seed_continues_the_stream(make_simulator):
 def test_noise_property_sets_the_model_parameter(make_simulator):
     sim = make_simulator(noise=0.0)
     sim.noise = 0.15
-    assert sim.noise == 0.15 and sim.p[m.P_NOISE] == 0.15
+    assert sim.noise == 0.15 and sim.p.noise == 0.15

@@ -19,7 +19,7 @@ from dribble.runner import build, choose_engine
 from dribble_plugins import sources
 from dribble_plugins.simulators import model
 from dribble_plugins.simulators.kinematic import KinematicConfig, KinematicSimulator
-from dribble_plugins.fast import StepTrainer
+from dribble_plugins.learners.decentralized import StepTrainer
 from dribble_plugins.simulators.physics import PhysicsConfig, PhysicsSimulator, rolling_deceleration
 
 SHORT = ("simulator=physics", "simulator.time_limit=4", "learner.episodes=3", "runs=1", "store=null", "figures=false")

@@ -137,7 +137,7 @@ def test_a_jobs_keys_cover_the_built_in_plugins_source(compose_config):
     fp = fingerprint.code_fingerprint(registry.get(k, cfg[k].name) for k in ("simulator", "learner"))
     assert set(fp["sources"]) >= {"dribble", "dribble_plugins"}
     names = [n for n, _ in fingerprint.source_files("dribble_plugins")]
-    assert {"simulators/model.py", "learners/decentralized.py", "fast.py"} <= set(names)
+    assert {"simulators/model.py", "learners/decentralized/kernel.py", "learners/decentralized/spec.py"} <= set(names)
 
 
 def test_keys_change_with_the_code(compose_config, monkeypatch):
@@ -158,14 +158,14 @@ def test_the_kernel_cache_digest_covers_the_whole_plugin_package(tmp_path, monke
     copy = tmp_path / "kernel_copy"
     shutil.copytree(package, copy, ignore=shutil.ignore_patterns("__pycache__"))
     monkeypatch.syspath_prepend(str(tmp_path))
-    digest = kernel_cache.kernel_digest(str(copy / "fast.py"))
-    decentralized = copy / "learners" / "decentralized.py"
-    decentralized.write_text(decentralized.read_text().replace("RL, SOURCE, ALIGN = 0, 1, 2",
-                                                               "RL, SOURCE, ALIGN = 0, 2, 1"))
-    assert kernel_cache.kernel_digest(str(copy / "fast.py")) != digest  # fast.py compiles these constants in
-    changed = kernel_cache.kernel_digest(str(copy / "fast.py"))
+    kernel = str(copy / "learners" / "decentralized" / "kernel.py")
+    digest = kernel_cache.kernel_digest(kernel)
+    spec = copy / "learners" / "decentralized" / "spec.py"
+    spec.write_text(spec.read_text().replace("RL, SOURCE, ALIGN = 0, 1, 2", "RL, SOURCE, ALIGN = 0, 2, 1"))
+    assert kernel_cache.kernel_digest(kernel) != digest  # the kernel compiles these constants in
+    changed = kernel_cache.kernel_digest(kernel)
     (copy / "learners" / "new_module.py").write_text("X = 1\n")
-    assert kernel_cache.kernel_digest(str(copy / "fast.py")) != changed  # a new module cannot be forgotten
+    assert kernel_cache.kernel_digest(kernel) != changed  # a new module cannot be forgotten
 
 
 # -- 3. a stored run must be the run of the slot it is found in -------------------------------------------------

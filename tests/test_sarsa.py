@@ -18,18 +18,17 @@ class Sparse:
     """The fast path's trace list, driven from Python."""
 
     def __init__(self, n_features, n_actions):
-        self.t = sarsa.SparseTraces(n_features, n_actions)
+        self.t = sarsa.sparse_traces(3, n_features, n_actions)
 
     def update(self, W, idx, val, k, a, ad, gl, cutoff):
-        t = self.t
-        sarsa.mark(AGENT, idx, val, k, a, t.tf, t.ta, t.te, t.tn, t.pos)
-        sarsa.apply(AGENT, W, ad, gl, cutoff, t.tf, t.ta, t.te, t.tn, t.pos)
+        sarsa.mark(AGENT, idx, val, k, a, self.t)
+        sarsa.apply(AGENT, W, ad, gl, cutoff, self.t)
 
     def traces(self, shape):
         e = np.zeros(shape)
         t = self.t
-        for m in range(t.tn[AGENT]):
-            e[t.tf[AGENT, m], t.ta[AGENT, m]] = t.te[AGENT, m]
+        for m in range(t.count[AGENT]):
+            e[t.feature[AGENT, m], t.action[AGENT, m]] = t.value[AGENT, m]
         return e
 
 
@@ -129,11 +128,11 @@ def test_sparse_trace_list_after_a_drop():
     for s, a in ((0, 0), (1, 1), (1, 1)):
         t.update(W, *onehot(s), a, 1.0, 0.5, 0.2)
     tt = t.t
-    assert tt.tn[AGENT] == 1
-    assert (tt.tf[AGENT, 0], tt.ta[AGENT, 0]) == (1, 1)  # swapped into the freed slot
-    assert tt.pos[AGENT, 0, 0] == -1 and tt.pos[AGENT, 1, 1] == 0
-    sarsa.clear(AGENT, tt.tf, tt.ta, tt.tn, tt.pos)
-    assert tt.tn[AGENT] == 0 and (tt.pos == -1).all()
+    assert tt.count[AGENT] == 1
+    assert (tt.feature[AGENT, 0], tt.action[AGENT, 0]) == (1, 1)  # swapped into the freed slot
+    assert tt.position[AGENT, 0, 0] == -1 and tt.position[AGENT, 1, 1] == 0
+    sarsa.clear(AGENT, tt)
+    assert tt.count[AGENT] == 0 and (tt.position == -1).all()
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -153,7 +152,7 @@ def test_sparse_and_dense_traces_agree_bit_for_bit_with_rbf_features(seed):
         dense.update(W_d, idx, val, k, a, ad, 0.9 * 0.9, 1e-3)
     assert np.array_equal(W_s, W_d)
     assert np.array_equal(sparse.traces((n_f, n_a)), dense.traces((n_f, n_a)))
-    assert 0 < sparse.t.tn[AGENT] < n_f * n_a  # some traces alive, some dropped
+    assert 0 < sparse.t.count[AGENT] < n_f * n_a  # some traces alive, some dropped
 
 
 def test_q_values_are_the_feature_weighted_sums():

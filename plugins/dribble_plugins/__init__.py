@@ -5,8 +5,7 @@ Importing this package registers: simulators ``kinematic``, ``physics``; learner
 ``none``, ``cosh``, ``nash``; source ``best``, ``fast``, ``slow``; transfer ``ppr`` (probabilistic policy reuse).
 """
 from . import q_inits, sources, transfers  # noqa: F401
-from .learners import decentralized  # noqa: F401
-from .learners import centralized  # noqa: F401
+from .learners import centralized, decentralized  # noqa: F401
 from . import ppr  # noqa: F401
 from .simulators import kinematic  # noqa: F401
 from .simulators import physics  # noqa: F401

@@ -1,18 +1,28 @@
 """Action selection of one agent: eps-greedy, CoSh and NASh (MODEL.md, Transfer).
 
 ``register_jitable``: plain Python on the reference path, compiled inline on the fast path.
-Transfer spec ``t`` (float64[4]): mode (NONE, COSH, NASH), NASh spread rho in action bins,
-NASh source branch (PERTURB, SOFTMAX), the own branch of CoSh and NASh (GAUSSIAN, EPS_GREEDY).
+The transfer spec is the named record :class:`TransferSpec`.
 """
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from numba.extending import register_jitable
 
 NONE, COSH, NASH = 0, 1, 2
 PERTURB, SOFTMAX = 0, 1
 GAUSSIAN, EPS_GREEDY = 0, 1
+
+
+class TransferSpec(NamedTuple):
+    """mode (NONE, COSH, NASH); NASh's spread rho in action bins; NASh's source branch (PERTURB,
+    SOFTMAX); the own branch of CoSh and NASh (GAUSSIAN, EPS_GREEDY)."""
+
+    mode: int
+    spread: float
+    source_branch: int
+    own_branch: int
 
 
 @register_jitable
@@ -68,16 +78,16 @@ def softmax_gaussian(src, sd, n, rng):
 @register_jitable
 def select(t, q, n, src, eps, beta, first, rng):
     """One agent's action index; ``src`` is the source's index, beta the sharing probability."""
-    mode = int(t[0])
+    mode = t.mode
     if mode == NONE or first:  # the first action of an episode is eps-greedy
         return eps_greedy(q, n, eps, rng)
     if rng.random() < beta:
         if mode == COSH:
             return src
-        sd = t[1] * (1.0 - beta)
-        if int(t[2]) == SOFTMAX:
+        sd = t.spread * (1.0 - beta)
+        if t.source_branch == SOFTMAX:
             return softmax_gaussian(src, sd, n, rng)
         return round_index(src + sd * rng.standard_normal(), n)
-    if int(t[3]) == GAUSSIAN:  # the own branch explores around the greedy action
+    if t.own_branch == GAUSSIAN:  # the own branch explores around the greedy action
         return round_index(greedy(q, n) + beta * rng.standard_normal(), n)
     return eps_greedy(q, n, eps, rng)

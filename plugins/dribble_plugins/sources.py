@@ -5,12 +5,13 @@
     vtheta = k_gamma * gamma + k_phi_theta * phi
 
 rho in mm, angles in degrees; the learner clips the speeds to its action range and maps them to
-the nearest action index. Spec ``s`` (float64[5]): k_rho, vx_cos_gamma, k_phi_y, k_gamma, k_phi_theta.
+the nearest action index. The spec is the named record :class:`LinearSpec`.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
@@ -20,12 +21,25 @@ from dribble.interfaces import Source
 from dribble.registry import register
 
 
+class LinearSpec(NamedTuple):
+    """The gains of a linear source; ``vx_cos_gamma`` is 1.0 or 0.0."""
+
+    k_rho: float
+    vx_cos_gamma: float
+    k_phi_y: float
+    k_gamma: float
+    k_phi_theta: float
+
+
+NO_SOURCE = LinearSpec(0.0, 0.0, 0.0, 0.0, 0.0)  # the kernels' source when none is asked
+
+
 @register_jitable
 def linear_speeds(s, obs, out):
-    c = math.cos(math.radians(obs[1])) if s[1] > 0.0 else 1.0
-    out[0] = s[0] * obs[0] * c
-    out[1] = s[2] * obs[2]
-    out[2] = s[3] * obs[1] + s[4] * obs[2]
+    c = math.cos(math.radians(obs[1])) if s.vx_cos_gamma > 0.0 else 1.0
+    out[0] = s.k_rho * obs[0] * c
+    out[1] = s.k_phi_y * obs[2]
+    out[2] = s.k_gamma * obs[1] + s.k_phi_theta * obs[2]
 
 
 @register_jitable
@@ -61,10 +75,12 @@ class LinearSource(Source):
     def __init__(self, cfg):
         super().__init__(cfg)
         c = cfg
-        self.s = np.array([c.k_rho, 1.0 if c.vx_cos_gamma else 0.0, c.k_phi_y, c.k_gamma, c.k_phi_theta])
+        self.s = LinearSpec(float(c.k_rho), 1.0 if c.vx_cos_gamma else 0.0, float(c.k_phi_y), float(c.k_gamma),
+                            float(c.k_phi_theta))
 
-    def kernel_spec(self) -> np.ndarray:
-        return self.s
+    def kernel_spec(self) -> LinearSpec | None:
+        """The compiled kernels' spec; None for a subclass with its own ``speeds`` (run step by step)."""
+        return self.s if type(self).speeds is LinearSource.speeds else None
 
     def speeds(self, obs):
         out = np.zeros(3)
@@ -81,6 +97,8 @@ class BestSourceConfig(LinearSourceConfig):
 class BestSource(LinearSource):
     """The hand-tuned controller the CoSh/NASh runs transfer from: vx = 1.2 rho cos(gamma), vy = -phi,
     vtheta = gamma - 0.3 phi."""
+
+    default = True
 
 
 @dataclass

@@ -3,8 +3,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from dribble.config import PluginConfig, field, nonneg, one_of
 from dribble.interfaces import Transfer
 from dribble.registry import register
@@ -13,20 +11,23 @@ from . import selection as sel
 
 
 class _SpecTransfer(Transfer):
+    """A transfer whose choice is :func:`.selection.select` on its :class:`~.selection.TransferSpec`."""
+
     mode = sel.NONE
 
     def __init__(self, cfg):
         super().__init__(cfg)
         self.t = self._spec()
 
-    def _spec(self) -> np.ndarray:
-        return np.array([self.mode, 0.0, 0.0, self._own_branch()])
+    def _spec(self) -> sel.TransferSpec:
+        return sel.TransferSpec(self.mode, 0.0, 0, self._own_branch())
 
-    def _own_branch(self) -> float:
+    def _own_branch(self) -> int:
         return sel.GAUSSIAN if getattr(self.cfg, "own_branch", "eps_greedy") == "gaussian" else sel.EPS_GREEDY
 
-    def kernel_spec(self) -> np.ndarray:
-        return self.t
+    def kernel_spec(self) -> sel.TransferSpec | None:
+        """The compiled kernels' spec; None for a subclass with its own ``select`` (run step by step)."""
+        return self.t if type(self).select is _SpecTransfer.select else None
 
     def select(self, q, src, eps, beta, first, rng):
         return sel.select(self.t, q, len(q), src, eps, beta, first, rng)
@@ -41,6 +42,7 @@ class NoTransferConfig(PluginConfig):
 class NoTransfer(_SpecTransfer):
     """Plain eps-greedy on the agent's own Q: the decentralized learner from scratch (DL)."""
 
+    label = ""  # no transfer: the learner alone (DL)
     uses_source = False
     mode = sel.NONE
 
@@ -60,6 +62,7 @@ class CoShConfig(PluginConfig):
 class CoSh(_SpecTransfer):
     """Control Sharing: the source's action with probability beta, else the own branch (eps-greedy)."""
 
+    label = "CoSh"
     mode = sel.COSH
 
 
@@ -77,12 +80,10 @@ class NAShConfig(PluginConfig):
 class NASh(_SpecTransfer):
     """Nearby Action Sharing: a Gaussian perturbation of the source's action with probability beta."""
 
+    label = "NASh"
     mode = sel.NASH
 
-    def _spec(self) -> np.ndarray:
+    def _spec(self) -> sel.TransferSpec:
         c = self.cfg
-        return np.array([
-            self.mode, c.spread,
-            sel.PERTURB if c.source_branch == "perturb" else sel.SOFTMAX,
-            self._own_branch(),
-        ])
+        return sel.TransferSpec(self.mode, float(c.spread), sel.PERTURB if c.source_branch == "perturb" else sel.SOFTMAX,
+                                self._own_branch())

@@ -8,41 +8,59 @@ per dimension (3 -> 27 of 1573 features); ``neighbours`` equal to the grid size 
 computation. Both paths use this same function, so they agree exactly; the difference of the
 truncation from the dense computation is measured by ``dribble.bench`` and stated in the README.
 
-The spec ``f`` (float64[12]): mode, n_rho, n_gamma, n_phi, min and step of each dimension, sigma,
-neighbours. Feature index = (i_rho * n_gamma + i_gamma) * n_phi + i_phi.
+The spec is the named record :class:`FeatureSpec`. Feature index = (i_rho * n_gamma + i_gamma) * n_phi + i_phi.
 """
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
 
 ONEHOT, RBF = 0, 1
-N_SPEC = 12
 
 
-def spec(kind: str, grids, sigma: float, neighbours: int) -> np.ndarray:
+class FeatureSpec(NamedTuple):
+    """The features of the state (rho, gamma, phi): per dimension the grid's size ``n``, first
+    point ``lo`` and ``step``; ``sigma`` (RBF width in grid spacings) and ``neighbours`` (RBF centres
+    kept per dimension; 1 for onehot)."""
+
+    mode: int
+    n: tuple
+    lo: tuple
+    step: tuple
+    sigma: float
+    neighbours: int
+
+
+def spec(kind: str, grids, sigma: float, neighbours: int) -> FeatureSpec:
     """Build the feature spec from three ``Grid`` configs (rho, gamma, phi)."""
     mode = {"onehot": ONEHOT, "rbf": RBF}[kind]
     k = neighbours if mode == RBF else 1  # each dimension keeps min(neighbours, its grid size)
-    out = [mode, grids[0].n, grids[1].n, grids[2].n]
-    for g in grids:
-        out += [g.min, g.step]
-    return np.array(out + [sigma, k], dtype=np.float64)
+    return FeatureSpec(mode, tuple(int(g.n) for g in grids), tuple(float(g.min) for g in grids),
+                       tuple(float(g.step) for g in grids), float(sigma), int(k))
 
 
-def n_features(f: np.ndarray) -> int:
-    return int(f[1] * f[2] * f[3])
+def as_array(f: FeatureSpec) -> np.ndarray:
+    """The spec as the float64[12] a policy file stores: mode, n x 3, (min, step) x 3, sigma, neighbours."""
+    out = [f.mode, *f.n]
+    for lo, step in zip(f.lo, f.step):
+        out += [lo, step]
+    return np.array(out + [f.sigma, f.neighbours], dtype=np.float64)
+
+
+def n_features(f: FeatureSpec) -> int:
+    return int(f.n[0] * f.n[1] * f.n[2])
 
 
 @register_jitable
 def max_active(f):
     """Active features per observation: 1 (onehot) or the product of the centres kept per dimension."""
-    if int(f[0]) == ONEHOT:
+    if f.mode == ONEHOT:
         return 1
-    k = int(f[11])
-    return min(k, int(f[1])) * min(k, int(f[2])) * min(k, int(f[3]))
+    k = f.neighbours
+    return min(k, f.n[0]) * min(k, f.n[1]) * min(k, f.n[2])
 
 
 @register_jitable
@@ -65,31 +83,31 @@ def window(x, lo, step, n, k):
 @register_jitable
 def features(f, obs, idx, val):
     """Active features of ``obs`` into ``idx``/``val``; returns how many."""
-    n0 = int(f[1])
-    n1 = int(f[2])
-    n2 = int(f[3])
-    if int(f[0]) == ONEHOT:
-        i0 = nearest(obs[0], f[4], f[5], n0)
-        i1 = nearest(obs[1], f[6], f[7], n1)
-        i2 = nearest(obs[2], f[8], f[9], n2)
+    n0, n1, n2 = f.n
+    lo0, lo1, lo2 = f.lo
+    st0, st1, st2 = f.step
+    if f.mode == ONEHOT:
+        i0 = nearest(obs[0], lo0, st0, n0)
+        i1 = nearest(obs[1], lo1, st1, n1)
+        i2 = nearest(obs[2], lo2, st2, n2)
         idx[0] = (i0 * n1 + i1) * n2 + i2
         val[0] = 1.0
         return 1
-    k0 = min(int(f[11]), n0)
-    k1 = min(int(f[11]), n1)
-    k2 = min(int(f[11]), n2)
-    s0 = window(obs[0], f[4], f[5], n0, k0)
-    s1 = window(obs[1], f[6], f[7], n1, k1)
-    s2 = window(obs[2], f[8], f[9], n2, k2)
+    k0 = min(f.neighbours, n0)
+    k1 = min(f.neighbours, n1)
+    k2 = min(f.neighbours, n2)
+    s0 = window(obs[0], lo0, st0, n0, k0)
+    s1 = window(obs[1], lo1, st1, n1, k1)
+    s2 = window(obs[2], lo2, st2, n2, k2)
     m = 0
     for a in range(s0, s0 + k0):
-        d0 = (obs[0] - (f[4] + a * f[5])) / (f[10] * f[5])
+        d0 = (obs[0] - (lo0 + a * st0)) / (f.sigma * st0)
         g0 = math.exp(-0.5 * d0 * d0)
         for b in range(s1, s1 + k1):
-            d1 = (obs[1] - (f[6] + b * f[7])) / (f[10] * f[7])
+            d1 = (obs[1] - (lo1 + b * st1)) / (f.sigma * st1)
             g1 = g0 * math.exp(-0.5 * d1 * d1)
             for c in range(s2, s2 + k2):
-                d2 = (obs[2] - (f[8] + c * f[9])) / (f[10] * f[9])
+                d2 = (obs[2] - (lo2 + c * st2)) / (f.sigma * st2)
                 idx[m] = (a * n1 + b) * n2 + c
                 val[m] = g1 * math.exp(-0.5 * d2 * d2)
                 m += 1

@@ -7,14 +7,41 @@ Per agent i, after the transition (s, a) -> r, (s', a'):
     W      += alpha * delta * e
     e      *= gamma * lambda,  then e < cutoff -> 0
 
+The terminal rule is :func:`bootstraps`: the original bootstraps on the terminal state too
+(``bootstrap_terminal``); the textbook takes Q(s', a') = 0 there. A time limit is no terminal state.
+
 With one-hot features phi(s) is 1 at the visited cell, the tabular algorithm. The fast path keeps
-the non-zero traces in a list (``tf``, ``ta``, ``te``, count ``tn``, position map ``pos``); the
-reference path keeps a dense array. Both apply the same cutoff, so they agree exactly.
+the non-zero traces in a list (:class:`Traces`); the reference path keeps a dense array. Both
+apply the same cutoff, so they agree exactly.
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba.extending import register_jitable
+
+
+class Params(NamedTuple):
+    """The update's parameters (``learner.alpha``, ``gamma``, ``lam``, ``trace_cutoff``, ...)."""
+
+    alpha: float
+    gamma: float
+    lam: float
+    cutoff: float
+    bootstrap_terminal: bool
+    reset_traces: bool
+
+
+def params(cfg) -> Params:
+    return Params(float(cfg.alpha), float(cfg.gamma), float(cfg.lam), float(cfg.trace_cutoff),
+                  bool(cfg.bootstrap_terminal), bool(cfg.reset_traces))
+
+
+@register_jitable
+def bootstraps(terminated, bootstrap_terminal):
+    """Whether the update after the last step of an episode bootstraps on Q(s', a')."""
+    return not (terminated and not bootstrap_terminal)
 
 
 @register_jitable
@@ -36,9 +63,36 @@ def q_value(W, i, idx, val, k, a):
 
 # -- sparse traces (fast path) ---------------------------------------------------------------
 
+class Traces(NamedTuple):
+    """Sparse traces of each agent i: entries m < count[i] are (feature[i, m], action[i, m]) with
+    trace value[i, m]; position[i, f, a] is the entry of (f, a), or -1."""
+
+    feature: np.ndarray
+    action: np.ndarray
+    value: np.ndarray
+    count: np.ndarray
+    position: np.ndarray
+
+
+def sparse_traces(agents: int, n_features: int, n_actions: int, capacity: int | None = None,
+                  position_dtype=np.int64) -> Traces:
+    """Trace storage for ``agents`` agents, ``capacity`` entries each (all pairs by default)."""
+    cap = n_features * n_actions if capacity is None else capacity
+    return Traces(np.zeros((agents, cap), dtype=np.int64), np.zeros((agents, cap), dtype=np.int64),
+                  np.zeros((agents, cap)), np.zeros(agents, dtype=np.int64),
+                  np.full((agents, n_features, n_actions), -1, dtype=position_dtype))
+
+
+def reset_traces(t: Traces) -> None:
+    """No trace alive (a new run)."""
+    t.count[:] = 0
+    t.position[:] = -1
+
+
 @register_jitable
-def mark(i, idx, val, k, a, tf, ta, te, tn, pos):
+def mark(i, idx, val, k, a, t):
     """Replacing traces: e(f, a) = phi_f for the active features f of s."""
+    tf, ta, te, tn, pos = t.feature, t.action, t.value, t.count, t.position
     for j in range(k):
         f = idx[j]
         m = pos[i, f, a]
@@ -54,8 +108,9 @@ def mark(i, idx, val, k, a, tf, ta, te, tn, pos):
 
 
 @register_jitable
-def apply(i, W, ad, gl, cutoff, tf, ta, te, tn, pos):
+def apply(i, W, ad, gl, cutoff, t):
     """W += ad * e; e *= gl; traces below ``cutoff`` are dropped (swap-remove)."""
+    tf, ta, te, tn, pos = t.feature, t.action, t.value, t.count, t.position
     m = 0
     while m < tn[i]:
         f = tf[i, m]
@@ -77,22 +132,11 @@ def apply(i, W, ad, gl, cutoff, tf, ta, te, tn, pos):
 
 
 @register_jitable
-def clear(i, tf, ta, tn, pos):
+def clear(i, t):
+    tf, ta, tn, pos = t.feature, t.action, t.count, t.position
     for m in range(tn[i]):
         pos[i, tf[i, m], ta[i, m]] = -1
     tn[i] = 0
-
-
-class SparseTraces:
-    """Trace storage of the fast path for three agents."""
-
-    def __init__(self, n_features: int, n_actions: int):
-        cap = n_features * n_actions
-        self.tf = np.zeros((3, cap), dtype=np.int64)
-        self.ta = np.zeros((3, cap), dtype=np.int64)
-        self.te = np.zeros((3, cap))
-        self.tn = np.zeros(3, dtype=np.int64)
-        self.pos = np.full((3, n_features, n_actions), -1, dtype=np.int64)
 
 
 # -- dense traces (reference path) -----------------------------------------------------------

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -71,10 +72,10 @@ class KinematicConfig(WorldConfig):
 
 
 class WorldSimulator(Simulator):
-    """What every simulator of the task's world holds: the :mod:`.model` parameter vector ``p``
-    (NOISE among it), the world state, geometry and observation buffers, and the step count."""
+    """What every simulator of the task's world holds: the :mod:`.model` parameters ``p``
+    (NOISE among them), the world state, geometry and observation buffers, and the step count."""
 
-    def __init__(self, cfg: WorldConfig, p: np.ndarray):
+    def __init__(self, cfg: WorldConfig, p: model.Params):
         super().__init__(cfg)
         self.dt = cfg.dt
         self.report_speedup = cfg.report_speedup
@@ -87,11 +88,22 @@ class WorldSimulator(Simulator):
 
     @property
     def noise(self) -> float:
-        return float(self.p[model.P_NOISE])
+        return float(self.p.noise)
 
     @noise.setter
     def noise(self, value: float) -> None:
-        self.p[model.P_NOISE] = value
+        self.p = self.p._replace(noise=float(value))
+
+    def state_layout(self) -> dict[str, int]:
+        """Where each quantity sits in ``self.world``: :data:`.model.STATE`."""
+        return {name: i for i, name in enumerate(model.STATE)}
+
+    def field_geometry(self) -> dict[str, Any]:
+        c = self.cfg
+        return {"target": (float(c.target[0]), float(c.target[1])), "goal_x": float(c.goal_x),
+                "field_half_width": float(c.field_half_width),
+                "thresholds": (float(c.rho_th), float(c.gamma_th), float(c.phi_th)),
+                "ball_radius": float(getattr(c, "ball_radius", 32.5))}
 
 
 @register("simulator", "kinematic", KinematicConfig)
@@ -101,8 +113,13 @@ class KinematicSimulator(WorldSimulator):
     def __init__(self, cfg: KinematicConfig):
         super().__init__(cfg, params(cfg))
 
-    def kernel_spec(self) -> np.ndarray:
-        return self.p
+    def kernel_spec(self) -> model.World | None:
+        """The compiled kernels' world: this simulator's parameters and state buffers. None for a
+        subclass that changes how the world moves (its own ``reset`` or ``step``): it runs step by step."""
+        cls = type(self)
+        if cls.reset is not KinematicSimulator.reset or cls.step is not KinematicSimulator.step:
+            return None
+        return model.World(self.p, self.world, self.geo)
 
     def reset(self, *, seed=None):
         if seed is not None:
@@ -121,11 +138,12 @@ class KinematicSimulator(WorldSimulator):
             "termination": TERMINATIONS[code],
             "truth": self.geo[:3].copy(),
         }
-        return self.obs.copy(), r, code not in (model.RUNNING, model.TIME_LIMIT), code == model.TIME_LIMIT, info
+        terminated, truncated = model.outcome(code)
+        return self.obs.copy(), r, terminated, truncated, info
 
 
-def params(cfg: KinematicConfig) -> np.ndarray:
-    """The parameter vector of :mod:`.model`, in ``model.PARAMS`` order."""
+def params(cfg: KinematicConfig) -> model.Params:
+    """The :mod:`.model` parameters of a config."""
     values = {
         "dt": cfg.dt, "ball_friction": cfg.ball_friction,
         "actuation_gain": cfg.actuation_gain, "push_radius": cfg.push_radius,
@@ -139,9 +157,8 @@ def params(cfg: KinematicConfig) -> np.ndarray:
         "rx_penalty": model.RX_LSQ if cfg.rx_penalty == "lsq" else model.RX_SUM,
         "ball_line_goal": float(cfg.ball_line_goal),
     }
-    for i, axis in enumerate(("x", "y", "th")):
-        values[f"dmax_{axis}"] = cfg.dmax[i]
-        values[f"spread_{axis}"] = cfg.actuation_spread[i]
-        values[f"vmin_{axis}"] = cfg.vmin[i]
-        values[f"vmax_{axis}"] = cfg.vmax[i]
-    return np.array([float(values[k]) for k in model.PARAMS])
+    values["dmax"] = tuple(float(v) for v in cfg.dmax)
+    values["spread"] = tuple(float(v) for v in cfg.actuation_spread)
+    values["vmin"] = tuple(float(v) for v in cfg.vmin)
+    values["vmax"] = tuple(float(v) for v in cfg.vmax)
+    return model.Params(**{k: v if isinstance(v, tuple) else float(v) for k, v in values.items()})

@@ -196,7 +196,7 @@ class PhysicsSimulator(kinematic.WorldSimulator):
         w = self.world
         w[:] = 0.0
         w[model.VX] = 1.0
-        w[model.BX] = self.p[model.P_BALL0]
+        w[model.BX] = self.p.ball_start
         self._build()
         self.ball.position = (w[model.BX], w[model.BY])
         self.steps = 0
@@ -223,4 +223,5 @@ class PhysicsSimulator(kinematic.WorldSimulator):
             "termination": TERMINATIONS[code],
             "truth": self.geo[:3].copy(),
         }
-        return self.obs.copy(), r.copy(), code not in (model.RUNNING, model.TIME_LIMIT), code == model.TIME_LIMIT, info
+        terminated, truncated = model.outcome(code)
+        return self.obs.copy(), r.copy(), terminated, truncated, info

@@ -6,9 +6,10 @@
 sigmoid alignment controller.
 ``source_only``: the source drives all three speeds (no learning), for Table 2's source rows.
 
-This module is the reference path: it drives the plugins step by step through their Python
-interfaces, with dense traces. ``compiled`` hands the same learner to the fast path when every
-plugin of the job has a kernel spec.
+The Python methods here are the reference path: they drive the plugins step by step through
+their interfaces, with dense traces. ``compiled`` hands the same learner to its kernel
+(:mod:`.kernel`) when the transfer and the source (if used) have kernel specs: whole compiled
+episodes on a simulator with one, compiled agents stepping a simulator written in Python otherwise.
 """
 from __future__ import annotations
 
@@ -16,67 +17,30 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dribble.config import ConfigError, Grid, PluginConfig, field, nonneg, one_of, positive, unit_closed, unit_open_closed
+from dribble import protocol
+from dribble.config import field, one_of
 from dribble.interfaces import Learner
 from dribble.registry import register
 
-from .. import sources
-from ..selection import round_index
-from . import features as feat
-from . import sarsa
-
-RL, SOURCE, ALIGN = 0, 1, 2  # who drives an agent's speed
-
-
-@dataclass
-class ActionGrids:
-    vx: Grid = field(factory=lambda: Grid(0.0, 100.0, 17), doc="vx actions (mm/s)")
-    vy: Grid = field(factory=lambda: Grid(-40.0, 40.0, 17), doc="vy actions (mm/s)")
-    vtheta: Grid = field(factory=lambda: Grid(-40.0, 40.0, 17), doc="vtheta actions (deg/s)")
+from ... import sources
+from ...selection import round_index
+from .. import features as feat
+from .. import sarsa
+from ..config import SarsaConfig
+from . import kernel, spec
+from .spec import ALIGN, RL, SOURCE
 
 
 @dataclass
-class StateGrids:
-    rho: Grid = field(factory=lambda: Grid(0.0, 600.0, 13), doc="rho cells or centres (mm)")
-    gamma: Grid = field(factory=lambda: Grid(-30.0, 30.0, 7), doc="gamma cells or centres (deg)")
-    phi: Grid = field(factory=lambda: Grid(-30.0, 30.0, 7), doc="phi cells or centres (deg)")
-
-
-def _positive_int(v) -> str | None:
-    return None if isinstance(v, int) and not isinstance(v, bool) and v > 0 else "an integer > 0"
-
-
-@dataclass
-class DecentralizedConfig(PluginConfig):
+class DecentralizedConfig(SarsaConfig):
     name: str = "decentralized"
-    episodes: int = field(2000, check=_positive_int, doc="training episodes K per run")
-    alpha: float = field(0.5, check=unit_open_closed, doc="learning rate")
-    gamma: float = field(1.0, check=unit_closed, doc="discount")
-    lam: float = field(0.9, check=unit_closed, doc="trace decay lambda")
-    eps_kappa: float = field(23.965858, check=nonneg, doc="eps_k = exp(-(k - eps_offset) kappa / K); 8 ln 20")
-    eps_offset: int = field(1, check=lambda v: None if v in (0, 1) else "0 or 1",
-                            doc="1: the original's (k - 1); 0: the paper's k")
-    # The original keeps every trace (dense, never dropped). Below 1e-10 what a trace can still add,
-    # 1e-10 * alpha * |delta| / (1 - gamma * lambda) at most, changes nothing measurable (1e-13 gives the
-    # same curves); the earlier 1e-4 did: DL's late %t_FS 21.8 against 16.7 on 100 runs (README).
-    trace_cutoff: float = field(1e-10, check=nonneg, doc="traces below this are dropped (both paths)")
-    reset_traces: bool = field(False, doc="clear traces at each episode start (textbook); the original keeps them")
-    bootstrap_terminal: bool = field(True, doc="bootstrap on the terminal state, as the original; false: textbook")
-    features: str = field("onehot", check=one_of("onehot", "rbf"))
-    state: StateGrids = field(factory=StateGrids)
-    rbf_sigma: float = field(0.5, check=positive, doc="RBF width in grid spacings")
-    rbf_neighbours: int = field(3, check=_positive_int, doc="RBF centres kept per dimension (>= grid size: dense)")
-    actions: ActionGrids = field(factory=ActionGrids)
-
-    def check(self, prefix: str) -> None:
-        if self.features == "rbf" and self.rbf_neighbours < 2:
-            raise ConfigError(f"{prefix}.rbf_neighbours", self.rbf_neighbours, "at least 2 with rbf features")
 
 
 @register("learner", "decentralized", DecentralizedConfig)
 class DecentralizedLearner(Learner):
     """Three SARSA(lambda) agents with shared state and own rewards (DL, CoSh, NASh)."""
 
+    label = "DL"
     drivers = (RL, RL, RL)
     rho_only = (False, False, False)
 
@@ -104,7 +68,7 @@ class DecentralizedLearner(Learner):
         self.E = np.zeros_like(self.W)
 
     def policy(self):
-        return {"W": self.W, "fspec": self.fspec, "grids": self.grids, "n_actions": self.n_actions}
+        return {"W": self.W, "fspec": feat.as_array(self.fspec), "grids": self.grids, "n_actions": self.n_actions}
 
     def load_policy(self, arrays):
         if arrays["W"].shape != self.W.shape:
@@ -194,21 +158,27 @@ class DecentralizedLearner(Learner):
     def end_episode(self, obs, rewards, terminated):
         if not self.learn:
             return
-        if terminated and not self.cfg.bootstrap_terminal:
-            self._update(rewards, None, None, False)
-        else:
+        if sarsa.bootstraps(terminated, self.cfg.bootstrap_terminal):
             acts, _, _, qs = self._choose(obs)
             self._update(rewards, acts, qs, True)
+        else:
+            self._update(rewards, None, None, False)
 
     # -- the fast path ---------------------------------------------------------------------
     def compiled(self, simulator):
-        from .. import fast
+        return CompiledTrainer.build(self, simulator)
 
-        return fast.CompiledTrainer.build(self, simulator)
+    # -- the method ----------------------------------------------------------------------------
+    def method_base(self) -> str:
+        """DL alone; with a transfer, the transfer's name: CoSh, NASh."""
+        return self.transfer.describe()["label"] or self.label
+
+    def method_family(self) -> str:
+        return self.method_base()
 
 
 @dataclass
-class RLFLCConfig(DecentralizedConfig):
+class RLFLCConfig(SarsaConfig):
     name: str = "rl_flc"
     test_lookup: str = field("full", check=one_of("full", "rho"),
                              doc="the test protocol looks the vx table up at the full observed state (full, as "
@@ -222,6 +192,7 @@ class RLFLCLearner(DecentralizedLearner):
     The original's test indexed the 1-D table with the real gamma and phi (``test_lookup=full``): off
     the centre cells its rows are still Q's initial values, whose greedy choice is vx = 0."""
 
+    label = "RL-FLC"
     drivers = (RL, ALIGN, ALIGN)
     rho_only = (True, False, False)
 
@@ -230,9 +201,15 @@ class RLFLCLearner(DecentralizedLearner):
             return self.rho_only
         return (False, False, False)
 
+    def method_label(self) -> str:
+        return self.label
+
+    def method_family(self) -> str:
+        return self.label
+
 
 @dataclass
-class SourceOnlyConfig(DecentralizedConfig):
+class SourceOnlyConfig(SarsaConfig):
     name: str = "source_only"
 
 
@@ -244,3 +221,70 @@ class SourceOnlyLearner(DecentralizedLearner):
 
     def trains(self):
         return False
+
+    def method_label(self) -> str:
+        """The source is the method: "Best source", "Fast source"."""
+        return self.source.describe()["label"]
+
+    def method_family(self) -> str:
+        return "source"
+
+
+# -- the compiled paths ------------------------------------------------------------------------
+
+class CompiledTrainer:
+    """Runs a :class:`DecentralizedLearner` in compiled chunks of whole episodes on a simulator
+    with a kernel spec (``dribble.protocol.run_episodes`` compiled, :func:`.kernel.run_chunk`)."""
+
+    def __init__(self, learner: DecentralizedLearner, simulator):
+        self.learner, self.simulator = learner, simulator
+        n_max = learner.grids.shape[1]
+        self.traces = sarsa.sparse_traces(3, learner.n_features, n_max)
+        self.buffers = spec.buffers(learner.k_max, n_max)
+        self.drivers = np.array(learner.drivers, dtype=np.int64)
+        self.rho_only = {learn: np.array(learner.rho_only_agents(learn), dtype=np.bool_) for learn in (True, False)}
+        self.params = sarsa.params(learner.cfg)
+
+    @staticmethod
+    def build(learner: DecentralizedLearner, simulator) -> "CompiledTrainer | None":
+        """Whole compiled episodes when the simulator has a kernel spec; compiled agents stepping it
+        otherwise; None (the reference path) when the transfer or the source it uses has none."""
+        if learner.transfer.kernel_spec() is None:
+            return None
+        if learner._needs_source and learner.source.kernel_spec() is None:
+            return None
+        if simulator.kernel_spec() is not None:
+            return CompiledTrainer(learner, simulator)
+        return StepTrainer(learner, simulator)
+
+    def begin_run(self) -> None:
+        sarsa.reset_traces(self.traces)
+
+    def agents(self, learn: bool) -> spec.Agents:
+        """The kernel's record of the learner's current tables (``W`` is replaced by each run)."""
+        L = self.learner
+        source = L.source.kernel_spec() if L._needs_source else sources.NO_SOURCE
+        return spec.Agents(L.fspec, L.W, L.grids, L.n_actions, L.grid_lo, L.grid_hi, L.grid_step, self.drivers,
+                           self.rho_only[learn], bool(L._needs_source), L.transfer.kernel_spec(), source, self.params,
+                           self.traces, **self.buffers)
+
+    def run(self, eps: np.ndarray, beta: np.ndarray, learn: bool, agent_rng) -> np.ndarray:
+        S = self.simulator
+        out = np.zeros((len(eps), protocol.N_STATS))
+        done = kernel.run_chunk(S.kernel_spec(), S.np_random, self.agents(learn), agent_rng,
+                                np.ascontiguousarray(eps, dtype=np.float64), np.ascontiguousarray(beta, dtype=np.float64),
+                                bool(learn), out)
+        return out[: done + (1 if done < len(eps) else 0)]
+
+
+class StepTrainer(CompiledTrainer):
+    """Compiled agents (one call per hook) driving a simulator written in Python: the episode
+    protocol runs in Python (``dribble.protocol.run_episodes``) with the simulator as its world."""
+
+    def run(self, eps, beta, learn, agent_rng):
+        out = np.zeros((len(eps), protocol.N_STATS))
+        done = protocol.run_episodes(protocol.SimulatorWorld(self.simulator), self.simulator.np_random,
+                                     kernel.StepAgents(self.agents(learn)), agent_rng,
+                                     np.ascontiguousarray(eps, dtype=np.float64),
+                                     np.ascontiguousarray(beta, dtype=np.float64), bool(learn), out)
+        return out[: done + (1 if done < len(eps) else 0)]

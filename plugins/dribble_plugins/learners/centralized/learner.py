@@ -18,11 +18,11 @@ the paper's) against 3 x 17 for the decentralized agents, with a Q table as many
   and the source's joint index.
 
 Two paths give bit-identical tables: the plain-Python methods below (the reference path, used
-for any plugin without a kernel) and ``run_episodes``, the compiled whole-episode kernel, used
-when the simulator is ``kinematic``, the transfer a built-in and the source a linear one. Both
-call the same ``register_jitable`` model, feature, trace and selection functions and draw the same
-random numbers in the same order; the reference path keeps its traces in a dict, the kernel in
-the sparse list of :mod:`.sarsa`, with the same cutoff.
+for any plugin without a kernel spec) and the compiled whole-episode kernel (:mod:`.kernel`),
+used when the simulator, the transfer and (if used) the source have kernel specs. Both call the
+same ``register_jitable`` model, feature, trace and selection functions and draw the same random
+numbers in the same order; the reference path keeps its traces in a dict, the kernel in the
+sparse list of :mod:`..sarsa`, with the same cutoff.
 """
 from __future__ import annotations
 
@@ -30,33 +30,23 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from dribble import protocol
 from dribble.config import ConfigError
-from dribble.interfaces import Learner, Simulator
+from dribble.interfaces import Learner
 from dribble.registry import register
 
-from .. import sources
-from ..selection import round_index, select
-from ..simulators import model
-from ..simulators.kinematic import KinematicSimulator
-from ..sources import LinearSource
-from ..transfers import NASh, _SpecTransfer
-from . import features as feat
-from . import sarsa
-from .decentralized import DecentralizedConfig
-from ..kernel_cache import drop_stale_cache
-
-
-drop_stale_cache(__file__)
-
-# columns of the per-episode statistics (dribble.measures)
-STEPS, FAULTS, R_X, R_Y, R_TH, TERM, BAD_AGENT = range(7)
-N_STATS = 7
+from ... import sources
+from ...selection import round_index
+from ...transfers import NASh
+from .. import features as feat
+from .. import sarsa
+from ..config import SarsaConfig
+from . import kernel, spec
 
 
 @dataclass
-class CentralizedConfig(DecentralizedConfig):
+class CentralizedConfig(SarsaConfig):
     name: str = "centralized"
 
 
@@ -74,6 +64,8 @@ def trace_capacity(k_max: int, gl: float, cutoff: float, n_features: int, n_join
 @register("learner", "centralized", CentralizedConfig)
 class CentralizedLearner(Learner):
     """One SARSA(lambda) agent choosing all three speeds at once (reward: r_x + r_y + r_theta)."""
+
+    label = "Centralized"
 
     def __init__(self, cfg, *, q_init, transfer, source):
         super().__init__(cfg, q_init=q_init, transfer=transfer, source=source)
@@ -105,7 +97,7 @@ class CentralizedLearner(Learner):
         self.traces = {}
 
     def policy(self):
-        return {"W": self.W, "fspec": self.fspec, "grids": self.grids, "n_actions": self.n_actions}
+        return {"W": self.W, "fspec": feat.as_array(self.fspec), "grids": self.grids, "n_actions": self.n_actions}
 
     def load_policy(self, arrays):
         if arrays["W"].shape != self.W.shape:
@@ -179,154 +171,56 @@ class CentralizedLearner(Learner):
     def end_episode(self, obs, rewards, terminated):
         if not self.learn:
             return
-        if terminated and not self.cfg.bootstrap_terminal:
-            self._update(rewards, None, None, False)
-        else:
+        if sarsa.bootstraps(terminated, self.cfg.bootstrap_terminal):
             act, _, _, q = self._choose(obs)
             self._update(rewards, act, q, True)
+        else:
+            self._update(rewards, None, None, False)
 
     # -- the fast path ---------------------------------------------------------------------
     def compiled(self, simulator):
         return CompiledCentralized.build(self, simulator)
 
-
-@njit(cache=True)
-def _choose(obs, fspec, W, grids, nact, lo, hi, step, use_source, tspec, sspec, eps, beta, first, rng,
-            fidx, fval, q, speeds):
-    """The joint action at ``obs`` (as ``CentralizedLearner._choose``); returns (index, active features)."""
-    n_joint = W.shape[2]
-    k = feat.features(fspec, obs, fidx, fval)
-    sarsa.q_values(W, 0, fidx, fval, k, n_joint, q)
-    src = -1
-    if use_source:
-        s = np.zeros(3)
-        sources.linear_speeds(sspec, obs, s)
-        ind = np.zeros(3, dtype=np.int64)
-        for i in range(3):
-            v = min(max(s[i], lo[i]), hi[i])
-            ind[i] = round_index((v - lo[i]) / step[i], nact[i])
-        src = (ind[0] * nact[1] + ind[1]) * nact[2] + ind[2]
-    a = select(tspec, q, n_joint, src, eps, beta, first, rng)
-    speeds[0] = grids[0, a // (nact[1] * nact[2])]
-    speeds[1] = grids[1, (a // nact[2]) % nact[1]]
-    speeds[2] = grids[2, a % nact[2]]
-    return a, k
-
-
-@njit(cache=True)
-def run_episodes(p, fspec, k_max, W, grids, nact, lo, hi, step, use_source, tspec, sspec, lp, tf, ta, te, tn, pos,
-                 eps, beta, learn, world_rng, agent_rng, out):
-    """Run ``len(eps)`` episodes of the centralized learner; per-episode statistics into ``out``.
-
-    ``k_max``: most active features per observation (``features.max_active``).
-    ``lp``: alpha, gamma, lambda, trace cutoff, bootstrap_terminal, reset_traces (as ``fast.py``).
-    Returns the number of episodes completed (fewer when the TD error went non-finite).
-    """
-    alpha, gamma, lam, cutoff = lp[0], lp[1], lp[2], lp[3]
-    bootstrap_terminal = lp[4] > 0.0
-    reset_traces = lp[5] > 0.0
-    gl = gamma * lam
-    w = np.zeros(model.N_WORLD)
-    g = np.zeros(5)
-    obs = np.zeros(3)
-    r = np.zeros(3)
-    speeds = np.zeros(3)
-    speeds2 = np.zeros(3)
-    fidx = np.zeros(k_max, dtype=np.int64)
-    fval = np.zeros(k_max)
-    fidx2 = np.zeros(k_max, dtype=np.int64)
-    fval2 = np.zeros(k_max)
-    q = np.zeros(W.shape[2])
-    for e in range(len(eps)):
-        for c in range(N_STATS):
-            out[e, c] = 0.0
-        if learn and reset_traces:
-            sarsa.clear(0, tf, ta, tn, pos)
-        model.reset_world(w, p, world_rng, g, obs)
-        a, k = _choose(obs, fspec, W, grids, nact, lo, hi, step, use_source, tspec, sspec, eps[e], beta[e], True,
-                       agent_rng, fidx, fval, q, speeds)
-        a2, k2 = a, k
-        steps = 0
-        while True:
-            steps += 1
-            code, fault = model.decision(w, speeds, p, world_rng, g, obs, r, steps)
-            out[e, R_X] += r[0]
-            out[e, R_Y] += r[1]
-            out[e, R_TH] += r[2]
-            if fault:
-                out[e, FAULTS] += 1.0
-            terminated = code != model.RUNNING and code != model.TIME_LIMIT
-            done = code != model.RUNNING
-            bootstrap = not (terminated and not bootstrap_terminal)
-            if learn or not done:
-                if bootstrap:
-                    a2, k2 = _choose(obs, fspec, W, grids, nact, lo, hi, step, use_source, tspec, sspec, eps[e],
-                                     beta[e], False, agent_rng, fidx2, fval2, q, speeds2)
-                if learn:
-                    reward = r[0] + r[1] + r[2]
-                    target = reward + gamma * q[a2] if bootstrap else reward
-                    delta = target - sarsa.q_value(W, 0, fidx, fval, k, a)
-                    if not np.isfinite(delta):
-                        out[e, STEPS] = steps
-                        out[e, TERM] = code
-                        out[e, BAD_AGENT] = 1
-                        return e
-                    sarsa.mark(0, fidx, fval, k, a, tf, ta, te, tn, pos)
-                    sarsa.apply(0, W, alpha * delta, gl, cutoff, tf, ta, te, tn, pos)
-            if done:
-                out[e, STEPS] = steps
-                out[e, TERM] = code
-                break
-            a = a2
-            k = k2
-            for i in range(3):
-                speeds[i] = speeds2[i]
-            for j in range(k2):
-                fidx[j] = fidx2[j]
-                fval[j] = fval2[j]
-    return len(eps)
+    def method_base(self) -> str:
+        t = self.transfer.describe()["label"]
+        return f"{self.label} {t}" if t else self.label
 
 
 class CompiledCentralized:
-    """Runs a :class:`CentralizedLearner` on the :class:`KinematicSimulator` in compiled chunks."""
+    """Runs a :class:`CentralizedLearner` in compiled chunks of whole episodes."""
 
-    def __init__(self, learner: CentralizedLearner, simulator: KinematicSimulator):
+    def __init__(self, learner: CentralizedLearner, simulator):
         self.learner, self.simulator = learner, simulator
         c = learner.cfg
-        self.lp = np.array([c.alpha, c.gamma, c.lam, c.trace_cutoff, float(c.bootstrap_terminal),
-                            float(c.reset_traces)])
         cap = trace_capacity(learner.k_max, c.gamma * c.lam, c.trace_cutoff, learner.n_features, learner.n_joint)
-        self.tf = np.zeros((1, cap), dtype=np.int64)
-        self.ta = np.zeros((1, cap), dtype=np.int64)
-        self.te = np.zeros((1, cap))
-        self.tn = np.zeros(1, dtype=np.int64)
         # int32 halves the one table-sized array of the trace list (a position is < cap <= 2^31)
-        self.pos = np.full((1, learner.n_features, learner.n_joint), -1, dtype=np.int32)
+        self.traces = sarsa.sparse_traces(1, learner.n_features, learner.n_joint, cap, position_dtype=np.int32)
+        self.buffers = spec.buffers(learner.k_max, learner.n_joint)
+        self.params = sarsa.params(c)
 
     @classmethod
-    def build(cls, learner: CentralizedLearner, simulator: Simulator) -> "CompiledCentralized | None":
-        """The fast path when the simulator, transfer and (if used) source are built-ins with kernels."""
-        if type(simulator) is not KinematicSimulator:
+    def build(cls, learner: CentralizedLearner, simulator) -> "CompiledCentralized | None":
+        """The fast path when the simulator, the transfer and (if used) the source have kernel specs."""
+        if simulator.kernel_spec() is None or learner.transfer.kernel_spec() is None:
             return None
-        if not isinstance(learner.transfer, _SpecTransfer) or type(learner.transfer).select is not _SpecTransfer.select:
-            return None
-        if learner.transfer.uses_source and not (isinstance(learner.source, LinearSource)
-                                                 and type(learner.source).speeds is LinearSource.speeds):
+        if learner.transfer.uses_source and learner.source.kernel_spec() is None:
             return None
         return cls(learner, simulator)
 
     def begin_run(self) -> None:
-        self.tn[:] = 0
-        self.pos[:] = -1
+        sarsa.reset_traces(self.traces)
+
+    def agents(self) -> spec.Agents:
+        L = self.learner
+        use_source = bool(L.transfer.uses_source)
+        source = L.source.kernel_spec() if use_source else sources.NO_SOURCE
+        return spec.Agents(L.fspec, L.W, L.grids, L.n_actions, L.grid_lo, L.grid_hi, L.grid_step, use_source,
+                           L.transfer.kernel_spec(), source, self.params, self.traces, **self.buffers)
 
     def run(self, eps: np.ndarray, beta: np.ndarray, learn: bool, agent_rng) -> np.ndarray:
-        L, S = self.learner, self.simulator
-        use_source = bool(L.transfer.uses_source)
-        src = L.source.kernel_spec() if use_source else np.zeros(5)
-        out = np.zeros((len(eps), N_STATS))
-        done = run_episodes(
-            S.kernel_spec(), L.fspec, L.k_max, L.W, L.grids, L.n_actions, L.grid_lo, L.grid_hi, L.grid_step, use_source,
-            L.transfer.kernel_spec(), src, self.lp, self.tf, self.ta, self.te, self.tn, self.pos,
-            np.ascontiguousarray(eps, dtype=np.float64), np.ascontiguousarray(beta, dtype=np.float64), learn,
-            S.np_random, agent_rng, out)
+        S = self.simulator
+        out = np.zeros((len(eps), protocol.N_STATS))
+        done = kernel.run_chunk(S.kernel_spec(), S.np_random, self.agents(), agent_rng,
+                                np.ascontiguousarray(eps, dtype=np.float64), np.ascontiguousarray(beta, dtype=np.float64),
+                                bool(learn), out)
         return out[: done + (1 if done < len(eps) else 0)]
