@@ -216,7 +216,7 @@ def import_mat(path: Path, out: Path, learner: str | None = None, variables: lis
     arrays = build_policy(tables, plugins.learner)
     plugins.learner.load_policy(arrays)  # the learner's own check that the tables fit
     header = {
-        "config": plugin_container(cfg), "method": method_label(cfg), "seed": 0, "run": 0,
+        "config": plugin_container(cfg), "method": method_label(cfg, plugins), "seed": 0, "run": 0,
         "trained_on": TRAINED_ON,
         "imported": {"source": str(path.resolve()), "sha256": sha256(path), "origin": origin,
                      "variables": dict(zip(AGENTS, variables)), "learner": learner, "method": method,

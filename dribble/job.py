@@ -37,24 +37,21 @@ PLUGIN_KINDS = ("simulator", "learner", "q_init", "transfer", "source")
 TABLE2_ROWS = ("test", "learning")  # evaluate.table2_row: how a method's per-row Table 2 row is computed
 
 
-def method_label(cfg: DictConfig) -> str:
-    """The method's name as the paper writes it: "DL zeros", "NASh optimistic", "Best source"."""
+def method_label(cfg: DictConfig, plugins: Plugins | None = None) -> str:
+    """The method's name as the paper writes it ("DL zeros", "NASh optimistic", "Best source"): the
+    ``label`` override, else what the job's plugins say of themselves (``Learner.method_label``)."""
     if cfg.get("label"):
         return str(cfg.label)
-    learner, transfer, q, src = cfg.learner.name, cfg.transfer.name, cfg.q_init.name, cfg.source.name
-    if learner == "source_only":
-        return f"{src.capitalize()} source"
-    if learner == "rl_flc":
-        return "RL-FLC"
-    base = {"none": "DL", "cosh": "CoSh", "nash": "NASh"}.get(transfer, transfer)
-    if learner == "centralized":
-        base = "Centralized" if transfer == "none" else f"Centralized {base}"
-    elif learner != "decentralized":
-        base = f"{learner} {base}"
-    label = f"{base} {q}"
-    if transfer != "none" and src != "best":
-        label += f" ({src} source)"
-    return label
+    return (plugins or build(cfg)).learner.method_label()
+
+
+def method_identity(cfg: DictConfig, plugins: Plugins) -> dict[str, Any]:
+    """What a report keys a job on, never its display text: the plugins' names and the profile
+    (``identity``), and what the plugins say of themselves (``label``, ``family``, ``plugins``)."""
+    identity = {k: str(cfg[k].name) for k in ("learner", "transfer", "q_init", "source")}
+    identity["profile"] = str(cfg.get("profile_name", ""))
+    return {"identity": identity, **plugins.learner.describe_method(),
+            "simulator": plugins.simulator.describe()}
 
 
 def plugin_container(cfg: DictConfig) -> dict:
@@ -230,7 +227,7 @@ class Job:
                                           f"machine has ({summarize(e)})") from None
         self.check_memory()  # before the compiled trainer copies the tables
         self.fast = choose_engine(self.plugins, cfg.engine)
-        self.method = method_label(cfg)
+        self.method = method_label(cfg, self.plugins)
         self.store = Path(cfg.store) if cfg.store else None
         self.given = None  # evaluate.policy: tables to test instead of training (arrays, header)
         if cfg.evaluate.get("policy"):
@@ -250,7 +247,7 @@ class Job:
         test = int(cfg.evaluate.episodes) if cfg.evaluate.enabled else 0
         rows = cfg.runs * episodes + test
         have = physical_memory()
-        need = tables * (cfg.runs + 3) + rows * ROW_BYTES  # every run's tables are kept until the best is tested
+        need = tables * (cfg.runs + 3) + rows * ROW_BYTES  # an upper bound: the job keeps the best run's tables
         if need <= have:
             return
         if rows * ROW_BYTES >= tables * (cfg.runs + 3):
@@ -392,24 +389,26 @@ class Job:
         t0 = time.perf_counter()
         clear_results(self.dir)  # nothing of an earlier, killed or different run may mix with this one
         train_noise = p.simulator.noise
-        tables, policies, scores = [], {}, {}
+        tables, scores = [], {}
+        best_policy, best_so_far = None, 0  # only the best run's tables so far are kept (policies/ has every run's)
         if self.given is not None:  # no training: the test protocol runs on the given tables, as run 0
-            policies[0] = self.given[0]
+            best_policy = self.given[0]
         elif p.learner.trains():
             for run in range(cfg.runs):
                 p.simulator.noise = train_noise
                 stats = self.train_run(run)
                 df = self.table(stats, run, "train", train_noise)
                 tables.append(df)
-                policies[run] = {k: np.array(v) for k, v in p.learner.policy().items()}
                 scores[run] = best_run_score(df, p.learner.cfg.episodes)
+                if best_policy is None or scores[run] > scores[best_so_far]:  # max()'s rule: the first best
+                    best_so_far, best_policy = run, {k: np.array(v) for k, v in p.learner.policy().items()}
         best = max(scores, key=scores.get) if scores else 0
         learning = learning_summary(pd.concat(tables), p.learner.cfg.episodes) if tables else None
         if learning:
             log.info("%s learning over %d runs: %s", self.method, cfg.runs, describe_learning(learning))
         if cfg.evaluate.enabled:
             sim = self.test_sim
-            stats = self.test(best, policies.get(best), sim)
+            stats = self.test(best, best_policy, sim)
             tables.append(self.table(stats, best, "test", cfg.evaluate.noise, sim))
         episodes = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
         key = job_key(cfg)
@@ -423,7 +422,8 @@ class Job:
             learning_curve(episodes, self.dir / "learning_curve.png", title=self.method)
             if (self.dir / "learning_curve.png").exists():  # not drawn for a job without training rows
                 written.append("learning_curve.png")
-        record = {"status": "ok", "method": self.method, "key": key, "job": self.job_num,
+        record = {"status": "ok", "method": self.method, "method_identity": method_identity(cfg, p), "key": key,
+                  "job": self.job_num,
                   "fingerprint": fingerprint(cfg), "files": {f: file_digest(self.dir / f) for f in written},
                   "best_run": best,
                   "scores": scores, "learning": learning, "seconds": time.perf_counter() - t0, "rows": len(episodes),

@@ -114,14 +114,17 @@ def run_episodes(world, world_rng, agents, agent_rng, eps, beta, learn, out):
 
 class SimulatorWorld:
     """A :class:`~dribble.interfaces.Simulator` as the protocol's world (it draws from its own
-    ``np_random``). ``on_step(world, speeds, obs, rewards, info)``, when given, sees every step."""
+    ``np_random``). ``on_step(simulator, speeds, obs, rewards, info)``, when given, sees every
+    step, and each reset with ``speeds`` and ``rewards`` None (a recorder, e.g. ``dribble.replay``)."""
 
     def __init__(self, simulator, on_step=None):
         self.simulator, self.on_step = simulator, on_step
 
     def reset(self, rng, obs):
-        o, _ = self.simulator.reset()
+        o, info = self.simulator.reset()
         obs[:] = o
+        if self.on_step is not None:
+            self.on_step(self.simulator, None, o, None, info)
 
     def step(self, rng, speeds, steps, obs, r):
         o, rewards, terminated, truncated, info = self.simulator.step(speeds.copy())

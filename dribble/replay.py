@@ -13,7 +13,9 @@ world and agent streams come from ``SeedSequence(seed)``: the same seed replays 
 Writes ``STEM.png`` (the path of robot and ball toward the target, with the termination reason in
 the title, and the observation and requested speeds over time) and ``STEM.gif`` (matplotlib's
 PillowWriter; also ``STEM.mp4`` when ffmpeg is installed). The simulator must keep its world state
-in ``simulator.world`` in the layout of ``dribble_plugins.simulators.model`` (both built-ins do).
+in ``simulator.world`` and say where the robot and the ball sit in it (``state_layout()``, both
+built-ins do); the field is drawn from its ``field_geometry()``. The episode is the one episode
+protocol (``dribble.protocol``), recorded through its ``on_step`` hook.
 """
 from __future__ import annotations
 
@@ -29,10 +31,9 @@ import numpy as np
 from .config import ConfigError
 from .interfaces import TERMINATIONS
 from .results import ResultFileError, load_policy
-from .runner import Plugins, plugin_config
+from .runner import Plugins, generic_episodes, plugin_config
 
-# world-state layout of dribble_plugins.simulators.model
-X, Y, TH, BX, BY = 0, 1, 2, 6, 7
+DRAWN = ("x", "y", "theta", "ball_x", "ball_y")  # what a replay needs of the simulator's state
 REASONS = {
     "goal": "goal: the robot crossed the goal line",
     "ball_lost": "ball lost",
@@ -86,46 +87,41 @@ def rebuild(meta: dict[str, Any]) -> Plugins:
     return Plugins(built["simulator"], learner, built["q_init"], built["transfer"], built["source"])
 
 
-def _cfg(sim, name: str, default):
-    return getattr(getattr(sim, "cfg", None), name, default)
-
-
 def run_episode(plugins: Plugins, arrays: dict[str, np.ndarray], seed: int = 0, noise: float | None = None,
                 beta: float = 0.0) -> Trajectory:
     """One greedy episode of the loaded policy (no learning), recorded step by step."""
     sim, learner = plugins.simulator, plugins.learner
-    if getattr(sim, "world", None) is None:
-        raise ConfigError("simulator.name", sim.plugin_name, "a simulator that keeps its world state in "
-                          "`world` (the model's layout), so the episode can be drawn")
+    layout = sim.state_layout() or {}
+    if getattr(sim, "world", None) is None or any(k not in layout for k in DRAWN):
+        raise ConfigError("simulator.name", sim.plugin_name, "a simulator that keeps its world state in `world` "
+                          f"and names where {', '.join(DRAWN)} sit in it (state_layout()), so the episode can be drawn")
+    pose, where = [layout[k] for k in ("x", "y", "theta")], [layout[k] for k in ("ball_x", "ball_y")]
     world_seq, agent_seq = np.random.SeedSequence(seed).spawn(2)
     sim.np_random = np.random.default_rng(world_seq)
     if noise is not None:
         sim.noise = noise
     learner.begin_run(np.random.default_rng(agent_seq))
     learner.load_policy(arrays)
-    obs, _ = sim.reset()
-    robot, ball, observed, speeds, fault = [sim.world[[X, Y, TH]].copy()], [sim.world[[BX, BY]].copy()], [obs], [], []
-    action = learner.begin_episode(obs, 0.0, beta, False)
-    while True:
-        speeds.append(np.array(action, dtype=float))
-        obs, rewards, terminated, truncated, info = sim.step(action)
-        robot.append(sim.world[[X, Y, TH]].copy())
-        ball.append(sim.world[[BX, BY]].copy())
-        observed.append(obs)
-        fault.append(bool(info["fault"]))
-        if terminated or truncated:
-            learner.end_episode(obs, rewards, terminated)
-            termination = info["termination"]
-            break
-        action = learner.step(obs, rewards)
-    target = _cfg(sim, "target", [8000.0, 0.0])
+    robot, ball, observed, speeds, fault, ends = [], [], [], [], [], []
+
+    def record(simulator, action, obs, rewards, info):  # the protocol's on_step hook; action None: the reset
+        if action is not None:
+            speeds.append(np.array(action, dtype=float))
+            fault.append(bool(info["fault"]))
+            ends.append(info["termination"])
+        robot.append(simulator.world[pose].copy())
+        ball.append(simulator.world[where].copy())
+        observed.append(np.array(obs))
+
+    generic_episodes(sim, learner, np.zeros(1), np.full(1, beta), False, on_step=record)
+    termination = ends[-1]
+    g = sim.field_geometry()
     return Trajectory(
         robot=np.array(robot), ball=np.array(ball), obs=np.array(observed), speeds=np.array(speeds),
         fault=np.array(fault), termination=termination if termination in TERMINATIONS else str(termination),
-        dt=float(sim.dt), report_speedup=float(sim.report_speedup), target=(float(target[0]), float(target[1])),
-        goal_x=float(_cfg(sim, "goal_x", 6000.0)), field_half_width=float(_cfg(sim, "field_half_width", 3000.0)),
-        thresholds=(float(_cfg(sim, "rho_th", 250.0)), float(_cfg(sim, "gamma_th", 15.0)),
-                    float(_cfg(sim, "phi_th", 15.0))),
+        dt=float(sim.dt), report_speedup=float(sim.report_speedup),
+        target=(float(g["target"][0]), float(g["target"][1])), goal_x=float(g["goal_x"]),
+        field_half_width=float(g["field_half_width"]), thresholds=tuple(float(t) for t in g["thresholds"]),
     )
 
 
@@ -374,7 +370,7 @@ def replay(policy: Path, seed: int = 0, noise: float | None = None, beta: float 
     stem = stem or f"{policy.stem}_replay_seed{seed}"
     written = [plot_trajectory(traj, base / f"{stem}.png", label)]
     if animation:
-        radius = float(_cfg(plugins.simulator, "ball_radius", 32.5))
+        radius = float(plugins.simulator.field_geometry().get("ball_radius", 32.5))
         written += animate(traj, base / stem, label, frames=frames, fps=fps, ball_radius=radius)
     return traj, written
 
