@@ -1,8 +1,16 @@
 """The decentralized learner's kernel: its three agents as the episode protocol's agents.
 
-``choose`` and ``learn`` are the agents' side of one step, on the record :class:`.spec.Agents`;
-``begin``, ``step`` and ``end`` are the protocol's hooks (``dribble.protocol``), registered for
-that record, so ``run_chunk`` is the protocol compiled with the kinematic model as its world.
+``choose`` and ``update`` are the agents' side of one step, on the arrays of the record
+:class:`.spec.Agents`; ``begin``, ``step`` and ``end`` are the protocol's hooks (``dribble.protocol``),
+registered for that record, so ``run_chunk`` is the protocol compiled with the kinematic model as its world.
+
+The agents' side is compiled without numba's reference counting (``_nrt=False``). With it, a
+function that takes arrays and calls anything that can fail counts a reference to each of them
+on entry and drops it on return (numba prunes such pairs only in functions that call nothing),
+and a record of some twenty arrays passed down three calls deep made that most of a step's
+time. These functions allocate nothing (numba refuses to compile an allocation there) and only
+borrow arrays their caller holds for the whole call.
+
 The reference path (``learner.DecentralizedLearner``'s Python methods) makes the same choices
 with the same ``register_jitable`` feature, selection and source functions and the same random
 draws in the same order; its traces are dense, these sparse, with the same cutoff. The tables of
@@ -26,87 +34,96 @@ from .spec import ALIGN, RL, SOURCE, Agents
 drop_stale_cache(__file__)
 
 
-@register_jitable
-def choose(A, obs, eps, beta, first, rng, s):
-    """The three agents' actions at ``obs`` into slot ``s``."""
-    acts, speeds, fidx, fval, fk = A.acts[s], A.speeds[s], A.fidx[s], A.fval[s], A.fk[s]
-    lo, hi, step = A.lo, A.hi, A.step
-    src = np.zeros(3)
-    if A.use_source:
-        sources.linear_speeds(A.source, obs, src)
-    align = np.zeros(3)
+@register_jitable(_nrt=False)
+def choose(fspec, W, grids, nact, lo, hi, step, drivers, rho_only, use_source, tspec, sspec, obs, eps, beta, first,
+           rng, acts, speeds, fidx, fval, fk, q, work):
+    """The three agents' actions at ``obs`` into one slot's ``acts``, ``speeds``, ``fidx``, ``fval``, ``fk``
+    (the arrays of :class:`.spec.Agents` it needs)."""
+    # the record's working rows (no allocation here): source speeds, alignment speeds, lookup point
+    src, align, o = work[0], work[1], work[2]
+    for j in range(3):
+        src[j] = 0.0
+        align[j] = 0.0
+    if use_source:
+        sources.linear_speeds(sspec, obs, src)
     align_needed = False
     for i in range(3):
-        if A.drivers[i] == ALIGN:
+        if drivers[i] == ALIGN:
             align_needed = True
     if align_needed:
         sources.alignment_speeds(obs, align)
-    o = np.zeros(3)
     for i in range(3):
-        n = A.n_actions[i]
-        if A.drivers[i] == ALIGN:
+        n = nact[i]
+        if drivers[i] == ALIGN:
             acts[i] = -1
             speeds[i] = min(max(align[i], lo[i]), hi[i])
             continue
         s_i = -1
-        if A.use_source:
+        if use_source:
             v = min(max(src[i], lo[i]), hi[i])
             s_i = round_index((v - lo[i]) / step[i], n)
-        if A.drivers[i] == SOURCE:
+        if drivers[i] == SOURCE:
             acts[i] = s_i
-            speeds[i] = A.grids[i, s_i]
+            speeds[i] = grids[i, s_i]
             continue
         o[0] = obs[0]
-        o[1] = 0.0 if A.rho_only[i] else obs[1]
-        o[2] = 0.0 if A.rho_only[i] else obs[2]
-        fk[i] = feat.features(A.features, o, fidx[i], fval[i])
-        sarsa.q_values(A.W, i, fidx[i], fval[i], fk[i], n, A.q[i])
-        a = select(A.transfer, A.q[i], n, s_i, eps, beta, first, rng)
+        o[1] = 0.0 if rho_only[i] else obs[1]
+        o[2] = 0.0 if rho_only[i] else obs[2]
+        fk[i] = feat.features(fspec, o, fidx[i], fval[i])
+        sarsa.q_values(W, i, fidx[i], fval[i], fk[i], n, q[i])
+        a = select(tspec, q[i], n, s_i, eps, beta, first, rng)
         acts[i] = a
-        speeds[i] = A.grids[i, a]
+        speeds[i] = grids[i, a]
 
 
-@register_jitable
-def learn(A, r, bootstrap, cur, nxt):
-    """SARSA(lambda) update of every RL agent for (s, a) -> r, (s', a') (slots ``cur``, ``nxt``);
-    0, or 1 + the first agent whose TD error is not finite."""
-    p = A.sarsa
+@register_jitable(_nrt=False)
+def update(W, drivers, p, traces, r, bootstrap, acts, fidx, fval, fk, acts2, q):
+    """SARSA(lambda) update of every RL agent for (s, a) -> r, (s', a'): ``acts``, ``fidx``, ``fval``,
+    ``fk`` of the current slot, ``acts2`` of the next; 0, or 1 + the first agent whose TD error is
+    not finite."""
     for i in range(3):
-        if A.drivers[i] != RL:
+        if drivers[i] != RL:
             continue
         if bootstrap:
-            target = r[i] + p.gamma * A.q[i, A.acts[nxt, i]]
+            target = r[i] + p.gamma * q[i, acts2[i]]
         else:
             target = r[i]
-        idx, val, k, a = A.fidx[cur, i], A.fval[cur, i], A.fk[cur, i], A.acts[cur, i]
-        delta = target - sarsa.q_value(A.W, i, idx, val, k, a)
+        idx, val, k, a = fidx[i], fval[i], fk[i], acts[i]
+        delta = target - sarsa.q_value(W, i, idx, val, k, a)
         if not np.isfinite(delta):
             return i + 1
-        sarsa.mark(i, idx, val, k, a, A.traces)
-        sarsa.apply(i, A.W, p.alpha * delta, p.gamma * p.lam, p.cutoff, A.traces)
+        sarsa.mark(i, idx, val, k, a, traces)
+        sarsa.apply(i, W, p.alpha * delta, p.gamma * p.lam, p.cutoff, traces)
     return 0
 
 
 # -- the protocol's hooks ----------------------------------------------------------------------
+# The hooks are the overloads' implementations themselves (no wrapper to pass the record through);
+# each unpacks the record once, into ``choose`` and ``update``.
 
-@register_jitable
-def begin(A, obs, eps, beta, learn_, rng, speeds):
-    if learn_ and A.sarsa.reset_traces:
+@register_jitable(_nrt=False)
+def begin(A, obs, eps, beta, learn, rng, speeds):
+    if learn and A.sarsa.reset_traces:
         for i in range(3):
             sarsa.clear(i, A.traces)
     s = A.slot[0]
-    choose(A, obs, eps, beta, True, rng, s)
+    choose(A.features, A.W, A.grids, A.n_actions, A.lo, A.hi, A.step, A.drivers, A.rho_only, A.use_source,
+           A.transfer, A.source, obs, eps, beta, True, rng, A.acts[s], A.speeds[s], A.fidx[s], A.fval[s],
+           A.fk[s], A.q, A.work)
     for i in range(3):
         speeds[i] = A.speeds[s, i]
 
 
-@register_jitable
-def step(A, obs, r, eps, beta, learn_, rng, speeds):
+@register_jitable(_nrt=False)
+def step(A, obs, r, eps, beta, learn, rng, speeds):
     cur = A.slot[0]
     nxt = 1 - cur
-    choose(A, obs, eps, beta, False, rng, nxt)
-    if learn_:
-        bad = learn(A, r, True, cur, nxt)
+    choose(A.features, A.W, A.grids, A.n_actions, A.lo, A.hi, A.step, A.drivers, A.rho_only, A.use_source,
+           A.transfer, A.source, obs, eps, beta, False, rng, A.acts[nxt], A.speeds[nxt], A.fidx[nxt], A.fval[nxt],
+           A.fk[nxt], A.q, A.work)
+    if learn:
+        bad = update(A.W, A.drivers, A.sarsa, A.traces, r, True, A.acts[cur], A.fidx[cur], A.fval[cur], A.fk[cur],
+                     A.acts[nxt], A.q)
         if bad != 0:
             return bad
     A.slot[0] = nxt
@@ -115,40 +132,41 @@ def step(A, obs, r, eps, beta, learn_, rng, speeds):
     return 0
 
 
-@register_jitable
-def end(A, obs, r, terminated, eps, beta, learn_, rng):
-    if not learn_:
+@register_jitable(_nrt=False)
+def end(A, obs, r, terminated, eps, beta, learn, rng):
+    if not learn:
         return 0
     cur = A.slot[0]
     nxt = 1 - cur
     bootstrap = sarsa.bootstraps(terminated, A.sarsa.bootstrap_terminal)
     if bootstrap:
-        choose(A, obs, eps, beta, False, rng, nxt)
-    return learn(A, r, bootstrap, cur, nxt)
+        choose(A.features, A.W, A.grids, A.n_actions, A.lo, A.hi, A.step, A.drivers, A.rho_only, A.use_source,
+               A.transfer, A.source, obs, eps, beta, False, rng, A.acts[nxt], A.speeds[nxt], A.fidx[nxt],
+               A.fval[nxt], A.fk[nxt], A.q, A.work)
+    return update(A.W, A.drivers, A.sarsa, A.traces, r, bootstrap, A.acts[cur], A.fidx[cur], A.fval[cur],
+                  A.fk[cur], A.acts[nxt], A.q)
 
 
 def _is_agents(a) -> bool:
     return isinstance(a, types.BaseNamedTuple) and a.instance_class is Agents
 
 
-@overload(protocol.agents_begin)
-def _begin(agents, obs, eps, beta, learn_, rng, speeds):
-    if _is_agents(agents):
-        return lambda agents, obs, eps, beta, learn_, rng, speeds: begin(agents, obs, eps, beta, learn_, rng, speeds)
+@overload(protocol.agents_begin, jit_options={'_nrt': False})
+def _begin(A, obs, eps, beta, learn, rng, speeds):
+    if _is_agents(A):
+        return begin
 
 
-@overload(protocol.agents_step)
-def _step(agents, obs, r, eps, beta, learn_, rng, speeds):
-    if _is_agents(agents):
-        return lambda agents, obs, r, eps, beta, learn_, rng, speeds: step(agents, obs, r, eps, beta, learn_, rng,
-                                                                           speeds)
+@overload(protocol.agents_step, jit_options={'_nrt': False})
+def _step(A, obs, r, eps, beta, learn, rng, speeds):
+    if _is_agents(A):
+        return step
 
 
-@overload(protocol.agents_end)
-def _end(agents, obs, r, terminated, eps, beta, learn_, rng):
-    if _is_agents(agents):
-        return lambda agents, obs, r, terminated, eps, beta, learn_, rng: end(agents, obs, r, terminated, eps, beta,
-                                                                              learn_, rng)
+@overload(protocol.agents_end, jit_options={'_nrt': False})
+def _end(A, obs, r, terminated, eps, beta, learn, rng):
+    if _is_agents(A):
+        return end
 
 
 # -- compiled entry points -----------------------------------------------------------------------

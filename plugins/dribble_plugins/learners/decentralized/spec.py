@@ -42,10 +42,12 @@ class Agents(NamedTuple):
     fk: np.ndarray  # (2, 3) int64 how many
     q: np.ndarray  # (3, n_max) the Q row of the last choice
     slot: np.ndarray  # (1,) int64 which slot is current
+    work: np.ndarray  # (3, 3) a choice's working rows: source speeds, alignment speeds, lookup point
 
 
 def buffers(k_max: int, n_max: int) -> dict[str, np.ndarray]:
     """Fresh choice buffers for :class:`Agents`."""
     return {"acts": np.zeros((2, 3), dtype=np.int64), "speeds": np.zeros((2, 3)),
             "fidx": np.zeros((2, 3, k_max), dtype=np.int64), "fval": np.zeros((2, 3, k_max)),
-            "fk": np.zeros((2, 3), dtype=np.int64), "q": np.zeros((3, n_max)), "slot": np.zeros(1, dtype=np.int64)}
+            "fk": np.zeros((2, 3), dtype=np.int64), "q": np.zeros((3, n_max)), "slot": np.zeros(1, dtype=np.int64),
+            "work": np.zeros((3, 3))}
