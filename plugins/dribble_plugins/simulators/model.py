@@ -294,12 +294,16 @@ class World(NamedTuple):
     g: np.ndarray
 
 
-@register_jitable
+# The hooks run without numba's reference counting (``_nrt=False``, as the learners' hooks): they
+# allocate nothing and only borrow the caller's arrays, so counting references to them on every
+# call would be pure cost. They are the overloads' implementations themselves.
+
+@register_jitable(_nrt=False)
 def episode_reset(world, rng, obs):
     reset_world(world.w, world.p, rng, world.g, obs)
 
 
-@register_jitable
+@register_jitable(_nrt=False)
 def episode_step(world, rng, speeds, steps, obs, r):
     code, fault = decision(world.w, speeds, world.p, rng, world.g, obs, r, steps)
     terminated, truncated = outcome(code)
@@ -310,13 +314,13 @@ def _is_world(world) -> bool:
     return isinstance(world, types.BaseNamedTuple) and world.instance_class is World
 
 
-@overload(protocol.world_reset)
+@overload(protocol.world_reset, jit_options={"_nrt": False})
 def _world_reset(world, rng, obs):
     if _is_world(world):
-        return lambda world, rng, obs: episode_reset(world, rng, obs)
+        return episode_reset
 
 
-@overload(protocol.world_step)
+@overload(protocol.world_step, jit_options={"_nrt": False})
 def _world_step(world, rng, speeds, steps, obs, r):
     if _is_world(world):
-        return lambda world, rng, speeds, steps, obs, r: episode_step(world, rng, speeds, steps, obs, r)
+        return episode_step
