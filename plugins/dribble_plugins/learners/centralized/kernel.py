@@ -1,9 +1,13 @@
 """The centralized learner's kernel: one agent over the joint action as the episode protocol's agents.
 
-``choose`` and ``learn`` are the agent's side of one step on the record :class:`.spec.Agents`;
+``choose`` and ``update`` are the agent's side of one step on the record :class:`.spec.Agents`;
 ``begin``, ``step`` and ``end`` are the protocol's hooks (``dribble.protocol``) for that record,
-so ``run_chunk`` is the protocol compiled with the kinematic model as its world. The reference
-path (``learner.CentralizedLearner``) calls the same ``register_jitable`` feature, trace and
+so ``run_chunk`` is the protocol compiled with the kinematic model as its world. Like the
+decentralized kernel's, they are compiled without reference counting (``_nrt=False``: they
+allocate nothing and only borrow their caller's arrays), and the hooks are the overloads'
+implementations themselves.
+
+The reference path (``learner.CentralizedLearner``) calls the same ``register_jitable`` feature, trace and
 selection functions and draws the same random numbers in the same order; it keeps its traces in
 a dict, this kernel in the sparse list of :mod:`..sarsa`, with the same cutoff.
 """
@@ -25,7 +29,7 @@ from .spec import Agents
 drop_stale_cache(__file__)
 
 
-@register_jitable
+@register_jitable(_nrt=False)
 def choose(A, obs, eps, beta, first, rng, s):
     """The joint action at ``obs`` into slot ``s`` (as ``CentralizedLearner._choose``)."""
     nact = A.n_actions
@@ -34,9 +38,8 @@ def choose(A, obs, eps, beta, first, rng, s):
     sarsa.q_values(A.W, 0, A.fidx[s], A.fval[s], k, n_joint, A.q)
     src = -1
     if A.use_source:
-        v3 = np.zeros(3)
+        v3, ind = A.work, A.ind  # the record's working rows (no allocation here)
         sources.linear_speeds(A.source, obs, v3)
-        ind = np.zeros(3, dtype=np.int64)
         for i in range(3):
             v = min(max(v3[i], A.lo[i]), A.hi[i])
             ind[i] = round_index((v - A.lo[i]) / A.step[i], nact[i])
@@ -49,8 +52,8 @@ def choose(A, obs, eps, beta, first, rng, s):
     A.k[s] = k
 
 
-@register_jitable
-def learn(A, r, bootstrap, cur, nxt):
+@register_jitable(_nrt=False)
+def update(A, r, bootstrap, cur, nxt):
     """SARSA(lambda) on the summed reward for (s, a) -> r, (s', a'); 0, or 1 when the TD error is not finite."""
     p = A.sarsa
     reward = r[0] + r[1] + r[2]
@@ -65,9 +68,9 @@ def learn(A, r, bootstrap, cur, nxt):
 
 # -- the protocol's hooks ----------------------------------------------------------------------
 
-@register_jitable
-def begin(A, obs, eps, beta, learn_, rng, speeds):
-    if learn_ and A.sarsa.reset_traces:
+@register_jitable(_nrt=False)
+def begin(A, obs, eps, beta, learn, rng, speeds):
+    if learn and A.sarsa.reset_traces:
         sarsa.clear(0, A.traces)
     s = A.slot[0]
     choose(A, obs, eps, beta, True, rng, s)
@@ -75,13 +78,13 @@ def begin(A, obs, eps, beta, learn_, rng, speeds):
         speeds[i] = A.speeds[s, i]
 
 
-@register_jitable
-def step(A, obs, r, eps, beta, learn_, rng, speeds):
+@register_jitable(_nrt=False)
+def step(A, obs, r, eps, beta, learn, rng, speeds):
     cur = A.slot[0]
     nxt = 1 - cur
     choose(A, obs, eps, beta, False, rng, nxt)
-    if learn_:
-        bad = learn(A, r, True, cur, nxt)
+    if learn:
+        bad = update(A, r, True, cur, nxt)
         if bad != 0:
             return bad
     A.slot[0] = nxt
@@ -90,40 +93,38 @@ def step(A, obs, r, eps, beta, learn_, rng, speeds):
     return 0
 
 
-@register_jitable
-def end(A, obs, r, terminated, eps, beta, learn_, rng):
-    if not learn_:
+@register_jitable(_nrt=False)
+def end(A, obs, r, terminated, eps, beta, learn, rng):
+    if not learn:
         return 0
     cur = A.slot[0]
     nxt = 1 - cur
     bootstrap = sarsa.bootstraps(terminated, A.sarsa.bootstrap_terminal)
     if bootstrap:
         choose(A, obs, eps, beta, False, rng, nxt)
-    return learn(A, r, bootstrap, cur, nxt)
+    return update(A, r, bootstrap, cur, nxt)
 
 
 def _is_agents(a) -> bool:
     return isinstance(a, types.BaseNamedTuple) and a.instance_class is Agents
 
 
-@overload(protocol.agents_begin)
-def _begin(agents, obs, eps, beta, learn_, rng, speeds):
-    if _is_agents(agents):
-        return lambda agents, obs, eps, beta, learn_, rng, speeds: begin(agents, obs, eps, beta, learn_, rng, speeds)
+@overload(protocol.agents_begin, jit_options={"_nrt": False})
+def _begin(A, obs, eps, beta, learn, rng, speeds):
+    if _is_agents(A):
+        return begin
 
 
-@overload(protocol.agents_step)
-def _step(agents, obs, r, eps, beta, learn_, rng, speeds):
-    if _is_agents(agents):
-        return lambda agents, obs, r, eps, beta, learn_, rng, speeds: step(agents, obs, r, eps, beta, learn_, rng,
-                                                                           speeds)
+@overload(protocol.agents_step, jit_options={"_nrt": False})
+def _step(A, obs, r, eps, beta, learn, rng, speeds):
+    if _is_agents(A):
+        return step
 
 
-@overload(protocol.agents_end)
-def _end(agents, obs, r, terminated, eps, beta, learn_, rng):
-    if _is_agents(agents):
-        return lambda agents, obs, r, terminated, eps, beta, learn_, rng: end(agents, obs, r, terminated, eps, beta,
-                                                                              learn_, rng)
+@overload(protocol.agents_end, jit_options={"_nrt": False})
+def _end(A, obs, r, terminated, eps, beta, learn, rng):
+    if _is_agents(A):
+        return end
 
 
 @njit(cache=True)

@@ -36,9 +36,12 @@ class Agents(NamedTuple):
     speeds: np.ndarray  # (2, 3)
     q: np.ndarray  # (n_joint,) the Q row of the last choice
     slot: np.ndarray  # (1,) int64
+    work: np.ndarray  # (3,) a choice's working row: the source's speeds
+    ind: np.ndarray  # (3,) int64 and their action indices
 
 
 def buffers(k_max: int, n_joint: int) -> dict[str, np.ndarray]:
     return {"act": np.zeros(2, dtype=np.int64), "k": np.zeros(2, dtype=np.int64),
             "fidx": np.zeros((2, k_max), dtype=np.int64), "fval": np.zeros((2, k_max)), "speeds": np.zeros((2, 3)),
-            "q": np.zeros(n_joint), "slot": np.zeros(1, dtype=np.int64)}
+            "q": np.zeros(n_joint), "slot": np.zeros(1, dtype=np.int64),
+            "work": np.zeros(3), "ind": np.zeros(3, dtype=np.int64)}
