@@ -192,18 +192,39 @@ def end_jit(A, obs, r, terminated, eps, beta, learn_, rng):
     return end(A, obs, r, terminated, eps, beta, learn_, rng)
 
 
+def _entry_point(dispatcher, args):
+    """The compiled entry point of ``dispatcher`` for the types of ``args`` (compiled or loaded if need be)."""
+    sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+    if sig not in dispatcher.overloads:
+        dispatcher.compile(sig)
+    return dispatcher.overloads[sig].entry_point
+
+
 class StepAgents:
     """The compiled agents as the protocol's agents for a world written in Python: one compiled
-    call per hook (the step-by-step path of a Python simulator)."""
+    call per hook (the step-by-step path of a Python simulator).
+
+    Each hook's entry point is looked up once, at its first call: the dispatcher would otherwise
+    type the record (some twenty arrays) on every call, which costs more than the hook itself."""
 
     def __init__(self, agents: Agents):
         self.a = agents
+        self._begin = self._step = self._end = None
 
     def begin(self, obs, eps, beta, learn_, rng, speeds):
-        begin_jit(self.a, obs, eps, beta, learn_, rng, speeds)
+        args = (self.a, obs, eps, beta, learn_, rng, speeds)
+        if self._begin is None:
+            self._begin = _entry_point(begin_jit, args)
+        self._begin(*args)
 
     def step(self, obs, r, eps, beta, learn_, rng, speeds):
-        return step_jit(self.a, obs, r, eps, beta, learn_, rng, speeds)
+        args = (self.a, obs, r, eps, beta, learn_, rng, speeds)
+        if self._step is None:
+            self._step = _entry_point(step_jit, args)
+        return self._step(*args)
 
     def end(self, obs, r, terminated, eps, beta, learn_, rng):
-        return end_jit(self.a, obs, r, terminated, eps, beta, learn_, rng)
+        args = (self.a, obs, r, terminated, eps, beta, learn_, rng)
+        if self._end is None:
+            self._end = _entry_point(end_jit, args)
+        return self._end(*args)
