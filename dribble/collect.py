@@ -16,6 +16,7 @@ import pandas as pd
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
+from .config import flatten
 from .results import ResultFileError, atomic_write_text, file_digest, load_table, read_json, save_table, table_meta
 
 log = logging.getLogger("dribble")
@@ -70,16 +71,6 @@ def _check_rows(d: Path, record: dict, df: pd.DataFrame) -> str | None:
 # (job.NOT_IN_JOB_KEY), Hydra's own keys, and what other columns already say (plugin names, label).
 NOT_SWEPT = ("hydra", "engine", "chunk", "store", "resume", "figures", "label", "experiment_name", "profile_name",
              "simulator.name", "learner.name", "q_init.name", "transfer.name", "source.name")
-
-
-def flatten(node: Any, prefix: str = "") -> dict[str, Any]:
-    """Dotted keys of a config's leaves; a list is one leaf (as text, so a table column holds it)."""
-    if isinstance(node, dict):
-        out: dict[str, Any] = {}
-        for k, v in node.items():
-            out.update(flatten(v, f"{prefix}{k}."))
-        return out
-    return {prefix[:-1]: str(node) if isinstance(node, (list, tuple)) else node}
 
 
 def swept_values(configs: dict[int, dict]) -> dict[str, dict[int, Any]]:

@@ -319,3 +319,13 @@ class LearnerConfig(PluginConfig):
     eps_kappa: float = field(23.965858, check=nonneg, doc="eps_k = exp(-(k - eps_offset) kappa / K); 8 ln 20")
     eps_offset: int = field(1, check=lambda v: None if v in (0, 1) else "0 or 1",
                             doc="1: the original's (k - 1); 0: the paper's k")
+
+
+def flatten(node: Any, prefix: str = "") -> dict[str, Any]:
+    """Dotted keys of a (nested) config's leaves; a list is one leaf, as text (one table cell, one param)."""
+    if isinstance(node, dict):
+        out: dict[str, Any] = {}
+        for k, v in node.items():
+            out.update(flatten(v, f"{prefix}{k}."))
+        return out
+    return {prefix[:-1]: str(node) if isinstance(node, (list, tuple)) else node}

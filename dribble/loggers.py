@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .config import ConfigError
+from .config import ConfigError, flatten
 
 MEASURES = ("t_dp", "pct_t_fs", "reward_x", "reward_y", "reward_theta", "fitness")
 LOGGERS = ("csv", "tensorboard", "mlflow")
@@ -34,15 +34,6 @@ class LoggerConfig:
 
     name: str = "csv"  # csv | tensorboard | mlflow
     dir: Any = None  # where the tracker writes; null: the job's folder (tensorboard), the sweep's (mlflow)
-
-
-def flatten(node: Any, prefix: str = "") -> dict[str, Any]:
-    if isinstance(node, dict):
-        out: dict[str, Any] = {}
-        for k, v in node.items():
-            out.update(flatten(v, f"{prefix}{k}."))
-        return out
-    return {prefix[:-1]: node if isinstance(node, (int, float, str, bool)) or node is None else str(node)}
 
 
 class Logger:
