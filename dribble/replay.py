@@ -364,8 +364,8 @@ def replay(policy: Path, seed: int = 0, noise: float | None = None, beta: float 
     arrays, meta = load_policy(policy)
     plugins = rebuild(meta)
     traj = run_episode(plugins, arrays, seed=seed, noise=noise, beta=beta)
-    label = f"{meta.get('method', plugins.learner.plugin_name)}, run {int(meta.get('run', 0)) + 1}, " \
-            f"episode seed {seed}, NOISE {plugins.simulator.noise:g}"
+    label = f"{meta.get('method', plugins.learner.plugin_name)}, run {int(meta.get('run', 0))}, " \
+            f"episode seed {seed}, NOISE {plugins.simulator.noise:g}"  # 0-based, as run_R.npz and the tables
     base = Path(out) if out is not None else policy.parent
     stem = stem or f"{policy.stem}_replay_seed{seed}"
     written = [plot_trajectory(traj, base / f"{stem}.png", label)]

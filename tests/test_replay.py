@@ -106,3 +106,13 @@ def test_runs_as_a_module(policy, tmp_path):
                          capture_output=True, text=True, timeout=300, stdin=subprocess.DEVNULL)
     assert out.returncode == 0, out.stderr[-2000:]
     assert (tmp_path / "run_2_replay_seed0.png").exists()
+
+
+def test_titles_name_the_run_as_its_file_and_the_tables_do(policy, tmp_path, monkeypatch):
+    """run_2.npz (run 2 in its metadata, the tables' `run` column and job.json's best_run) is "run 2"."""
+    labels = []
+    real = replay.title
+    monkeypatch.setattr(replay, "title", lambda traj, label: labels.append(label) or real(traj, label))
+    assert replay.main([str(policy), "--out", str(tmp_path), "--frames", "3"]) == 0
+    assert len(labels) == 2  # the plot's title and the animation's
+    assert all(", run 2," in label and "run 3" not in label for label in labels)
