@@ -12,15 +12,19 @@ world and agent streams come from ``SeedSequence(seed)``: the same seed replays 
 
 Writes ``STEM.png`` (the path of robot and ball toward the target, with the termination reason in
 the title, and the observation and requested speeds over time) and ``STEM.gif`` (matplotlib's
-PillowWriter; also ``STEM.mp4`` when ffmpeg is installed). The simulator must keep its world state
-in ``simulator.world`` and say where the robot and the ball sit in it (``state_layout()``, both
-built-ins do); the field is drawn from its ``field_geometry()``. The episode is the one episode
-protocol (``dribble.protocol``), recorded through its ``on_step`` hook.
+PillowWriter; also ``STEM.mp4`` when ffmpeg is installed); titles name the run as its file and the
+tables do (``run_0.npz`` is run 0). A replay already in the folder under the same name is never
+replaced: the command refuses, naming the files, unless given ``--force`` (or another ``--out`` or
+``--name``). The simulator must keep its world state in ``simulator.world`` and say where the robot
+and the ball sit in it (``state_layout()``, both built-ins do); the field is drawn from its
+``field_geometry()``. The episode is the one episode protocol (``dribble.protocol``), recorded
+through its ``on_step`` hook.
 """
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -280,9 +284,10 @@ def _shade_faults(ax, t: np.ndarray, fault: np.ndarray) -> None:
         ax.axvspan(t[s], t[e], color=FAULT_COLOR, alpha=0.15, linewidth=0)
 
 
-def animate(traj: Trajectory, path: Path, label: str = "", frames: int = 120, fps: int = 12,
+def animate(traj: Trajectory, paths: list[Path], label: str = "", frames: int = 120, fps: int = 12,
             ball_radius: float = 32.5) -> list[Path]:
-    """An overview of the field beside a close-up that follows the robot; GIF, and MP4 with ffmpeg."""
+    """An overview of the field beside a close-up that follows the robot, saved to each of ``paths`` by
+    its suffix: ``.gif`` (Pillow), ``.mp4`` (ffmpeg)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -342,37 +347,93 @@ def animate(traj: Trajectory, path: Path, label: str = "", frames: int = 120, fp
     fig.canvas.draw()
     fig.set_layout_engine("none")  # lay out once: the frames then only redraw their artists
     anim = animation.FuncAnimation(fig, draw, frames=len(idx), blit=False)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     written = []
-    gif = path.with_suffix(".gif")
-    anim.save(gif, writer=animation.PillowWriter(fps=fps), dpi=80)
-    written.append(gif)
-    if animation.writers.is_available("ffmpeg"):
-        mp4 = path.with_suffix(".mp4")
-        anim.save(mp4, writer=animation.FFMpegWriter(fps=fps), dpi=100)
-        written.append(mp4)
+    for path in map(Path, paths):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.suffix == ".mp4":
+            anim.save(path, writer=animation.FFMpegWriter(fps=fps), dpi=100)
+        else:
+            anim.save(path, writer=animation.PillowWriter(fps=fps), dpi=80)
+        written.append(path)
     plt.close(fig)
     return written
 
 
 # -- the command -----------------------------------------------------------------------------
 
+class ReplayExists(ValueError):
+    """A replay would overwrite files already written (without ``force``)."""
+
+    def __init__(self, paths: list[Path]):
+        self.paths = paths
+        names = ", ".join(str(p) for p in paths)
+        super().__init__(f"{names} already exist{'s' if len(paths) == 1 else ''}: pass --force to overwrite, "
+                         "or choose another --out (or --name)")
+
+
+def outputs(base: Path, stem: str, animation: bool = True) -> list[Path]:
+    """The files a replay writes: STEM.png, and with the animation STEM.gif (and STEM.mp4 with ffmpeg)."""
+    paths = [base / f"{stem}.png"]
+    if animation:
+        from matplotlib import animation as anim
+
+        paths.append(base / f"{stem}.gif")
+        if anim.writers.is_available("ffmpeg"):
+            paths.append(base / f"{stem}.mp4")
+    return paths
+
+
+def _place(tmp: Path, path: Path, force: bool) -> None:
+    """Move a finished file into place: over an existing one only with ``force``. Without it a hard
+    link puts it there only if nothing is (another replay may have got there since the check)."""
+    if force:
+        os.replace(tmp, path)
+        return
+    try:
+        os.link(tmp, path)
+    except FileExistsError:
+        raise ReplayExists([path]) from None
+    except OSError:  # a file system without hard links: checked, then renamed
+        if path.exists() or path.is_symlink():
+            raise ReplayExists([path]) from None
+        os.replace(tmp, path)
+
+
+def _staging(path: Path) -> Path:
+    """A temporary name beside ``path``, with its suffix (the writers go by it)."""
+    return path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+
+
 def replay(policy: Path, seed: int = 0, noise: float | None = None, beta: float = 0.0, out: Path | None = None,
-           stem: str | None = None, frames: int = 120, fps: int = 12, animation: bool = True) -> tuple[Trajectory, list[Path]]:
+           stem: str | None = None, frames: int = 120, fps: int = 12, animation: bool = True,
+           force: bool = False) -> tuple[Trajectory, list[Path]]:
+    """Replay and draw one episode. Files already there are refused (:class:`ReplayExists`, before the
+    episode is run) unless ``force``."""
     policy = Path(policy)
+    base = Path(out) if out is not None else policy.parent
+    stem = stem or f"{policy.stem}_replay_seed{seed}"
+    targets = outputs(base, stem, animation)
     arrays, meta = load_policy(policy)
+    existing = [p for p in targets if p.exists() or p.is_symlink()]
+    if existing and not force:
+        raise ReplayExists(existing)
     plugins = rebuild(meta)
     traj = run_episode(plugins, arrays, seed=seed, noise=noise, beta=beta)
     label = f"{meta.get('method', plugins.learner.plugin_name)}, run {int(meta.get('run', 0))}, " \
             f"episode seed {seed}, NOISE {plugins.simulator.noise:g}"  # 0-based, as run_R.npz and the tables
-    base = Path(out) if out is not None else policy.parent
-    stem = stem or f"{policy.stem}_replay_seed{seed}"
-    written = [plot_trajectory(traj, base / f"{stem}.png", label)]
-    if animation:
-        radius = float(plugins.simulator.field_geometry().get("ball_radius", 32.5))
-        written += animate(traj, base / stem, label, frames=frames, fps=fps, ball_radius=radius)
-    return traj, written
+    staged = [_staging(p) for p in targets]  # written in full, then moved into place
+    try:
+        plot_trajectory(traj, staged[0], label)
+        if animation:
+            radius = float(plugins.simulator.field_geometry().get("ball_radius", 32.5))
+            animate(traj, staged[1:], label, frames=frames, fps=fps, ball_radius=radius)
+        for tmp, path in zip(staged, targets):
+            _place(tmp, path, force)
+    finally:
+        for tmp in staged:
+            if tmp.exists():
+                tmp.unlink()
+    return traj, targets
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -387,6 +448,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, default=120, help="animation frames, spread over the episode (120)")
     parser.add_argument("--fps", type=int, default=12, help="animation frames per second (12)")
     parser.add_argument("--no-animation", action="store_true", help="only the PNG")
+    parser.add_argument("--force", action="store_true", help="overwrite a replay already in --out under the same "
+                        "name (without it the command refuses and writes nothing)")
     args = parser.parse_args(argv)
     for key, value, ok in (("--noise", args.noise, args.noise is None or (math.isfinite(args.noise) and args.noise >= 0)),
                            ("--beta", args.beta, math.isfinite(args.beta) and 0 <= args.beta <= 1),
@@ -396,7 +459,8 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"{key}={value}: out of range")
     try:
         traj, written = replay(args.policy, seed=args.seed, noise=args.noise, beta=args.beta, out=args.out,
-                               stem=args.name, frames=args.frames, fps=args.fps, animation=not args.no_animation)
+                               stem=args.name, frames=args.frames, fps=args.fps, animation=not args.no_animation,
+                               force=args.force)
     except FileNotFoundError as e:
         print(f"dribble-replay: error: {e.filename or args.policy}: no such file", file=sys.stderr)
         return 1

@@ -116,3 +116,49 @@ def test_titles_name_the_run_as_its_file_and_the_tables_do(policy, tmp_path, mon
     assert replay.main([str(policy), "--out", str(tmp_path), "--frames", "3"]) == 0
     assert len(labels) == 2  # the plot's title and the animation's
     assert all(", run 2," in label and "run 3" not in label for label in labels)
+
+
+def test_a_second_replay_into_the_same_folder_is_refused_and_the_first_kept(policy, tmp_path, capsys):
+    args = [str(policy), "--out", str(tmp_path), "--frames", "3", "--name", "r"]
+    assert replay.main([*args, "--seed", "1"]) == 0
+    png, gif = tmp_path / "r.png", tmp_path / "r.gif"
+    before = {p: p.read_bytes() for p in (png, gif)}
+    capsys.readouterr()
+    assert replay.main([*args, "--seed", "2"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("dribble-replay: error: ")
+    assert str(png) in err and str(gif) in err and "--force" in err and "--out" in err
+    assert {p: p.read_bytes() for p in (png, gif)} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.gif", "r.png"]  # nothing else written
+
+    assert replay.main([*args, "--seed", "2", "--force"]) == 0
+    assert png.read_bytes() != before[png] and gif.read_bytes() != before[gif]  # another episode drawn
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.gif", "r.png"]
+
+
+def test_only_the_files_a_replay_would_write_are_refused(policy, tmp_path, capsys):
+    assert replay.main([str(policy), "--out", str(tmp_path), "--name", "r", "--no-animation"]) == 0
+    png = (tmp_path / "r.png").read_bytes()
+    (tmp_path / "q.gif").write_bytes(b"an earlier animation")
+    assert replay.main([str(policy), "--out", str(tmp_path), "--name", "q", "--no-animation"]) == 0  # no GIF asked
+    assert (tmp_path / "q.gif").read_bytes() == b"an earlier animation"
+    capsys.readouterr()
+    assert replay.main([str(policy), "--out", str(tmp_path), "--name", "r", "--frames", "3"]) == 1
+    err = capsys.readouterr().err
+    assert str(tmp_path / "r.png") in err and "r.gif" not in err
+    assert not (tmp_path / "r.gif").exists() and (tmp_path / "r.png").read_bytes() == png
+
+
+def test_a_replay_that_lost_the_race_leaves_the_winners_file(policy, tmp_path, monkeypatch):
+    """The file appears between the check and the move: the move refuses too, and cleans up."""
+    real = replay.plot_trajectory
+
+    def racing(traj, path, label=""):
+        (tmp_path / "r.png").write_bytes(b"the other replay's")
+        return real(traj, path, label)
+
+    monkeypatch.setattr(replay, "plot_trajectory", racing)
+    with pytest.raises(replay.ReplayExists):
+        replay.replay(policy, out=tmp_path, stem="r", animation=False)
+    assert (tmp_path / "r.png").read_bytes() == b"the other replay's"
+    assert [p.name for p in tmp_path.iterdir()] == ["r.png"]
