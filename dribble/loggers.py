@@ -93,8 +93,14 @@ class MLflowLogger(Logger):
     """One MLflow run per job in a local file store (no server, no database), nested under one run of
     the sweep. Metrics are the per-episode measures averaged over the job's runs (``train/MEASURE``;
     each run's own rows are in the ``episodes.parquet`` artifact) and the test protocol's episodes
-    (``test/MEASURE``): MLflow's client writes about 60 us a value, so a value per run and episode would
-    cost the paper's sweep a fifth of its time."""
+    (``test/MEASURE``).
+
+    MLflow's client makes the experiment, the runs, their params, tags and artifacts. The metric
+    histories are written straight into the file store's text files, one append per metric, in the
+    lines its own writer appends (``TIMESTAMP VALUE STEP``) and its reader parses: the file store
+    resolves the run's folder and opens the file again for every value (``log_batch`` included),
+    about 60 us a value, 0.7 s a job of the paper's profile. A store that is not laid out as the file
+    store's gets the client's ``log_batch``."""
 
     def __init__(self, cfg: dict, job_dir: Path, out: Any, sweep_dir: Path | None):
         os.environ.setdefault("MLFLOW_ALLOW_FILE_STORE", "true")  # MLflow's own local store, kept for this use
@@ -114,6 +120,7 @@ class MLflowLogger(Logger):
             if sweep_dir:
                 tags["mlflow.parentRunId"] = self._sweep_run(Path(sweep_dir))
         self.run_id = self.client.create_run(self.experiment_id, tags=tags).info.run_id
+        self.run_dir = self._file_store_run_dir()
         params = [mlflow.entities.Param(k[:250], str(v)[:500]) for k, v in flatten(cfg).items() if k != "store"]
         for i in range(0, len(params), 100):
             self.client.log_batch(self.run_id, params=params[i:i + 100])
@@ -149,12 +156,27 @@ class MLflowLogger(Logger):
             return
         self._log_series(table, "test")
 
+    def _file_store_run_dir(self) -> Path | None:
+        """The run's folder in MLflow's file store (``mlruns/EXPERIMENT/RUN`` holding ``meta.yaml`` and
+        ``metrics/``), or None when the store is not laid out so."""
+        run_dir = self.root / "mlruns" / str(self.experiment_id) / self.run_id
+        return run_dir if (run_dir / "meta.yaml").is_file() and (run_dir / "metrics").is_dir() else None
+
     def _log_series(self, rows: pd.DataFrame, phase: str) -> None:
-        Metric = self.mlflow.entities.Metric
-        steps = rows["episode"].to_numpy()
-        metrics = [Metric(f"{phase}/{m}", float(v), 0, int(s)) for m in MEASURES for s, v in zip(steps, rows[m])]
-        for i in range(0, len(metrics), 1000):
-            self.client.log_batch(self.run_id, metrics=metrics[i:i + 1000])
+        """The measures of ``rows`` as metrics ``PHASE/MEASURE``, the episode as the step, timestamp 0."""
+        steps = rows["episode"].to_numpy(dtype=np.int64).tolist()
+        series = {f"{phase}/{m}": rows[m].to_numpy(dtype=float).tolist() for m in MEASURES}
+        if self.run_dir is None:
+            Metric = self.mlflow.entities.Metric
+            metrics = [Metric(key, v, 0, s) for key, values in series.items() for s, v in zip(steps, values)]
+            for i in range(0, len(metrics), 1000):
+                self.client.log_batch(self.run_id, metrics=metrics[i:i + 1000])
+            return
+        for key, values in series.items():  # the file store's line: f"{timestamp} {value} {step}"
+            path = self.run_dir / "metrics" / key
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with open(path, "a") as f:
+                f.write("".join(f"0 {v} {s}\n" for v, s in zip(values, steps)))
 
     def finish(self, record, files):
         if self.train:

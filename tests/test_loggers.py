@@ -63,6 +63,50 @@ def test_mlflow_runs_of_a_sweep_are_nested_and_hold_every_episode(tmp_path):
         assert {"episodes.parquet", "learning_curve.png"} <= artifacts
 
 
+def test_mlflow_metric_files_are_what_its_own_client_writes(tmp_path):
+    """The histories written into the file store are the text MLflow's log_batch appends, byte for byte,
+    and read back by its client as the means over the runs (train) and the test episodes."""
+    tracking = pytest.importorskip("mlflow.tracking")
+    from dribble.loggers import MLflowLogger
+
+    rng = np.random.default_rng(3)
+
+    def table(phase, run, episodes):
+        values = {m: rng.normal(50.0, 40.0, len(episodes)) for m in MEASURES}
+        values["t_dp"][:3] = [0.1 + 0.2, 1e-17, 123456789.0]  # reprs that differ from str(np.float64)
+        return pd.DataFrame({"run": run, "phase": phase, "episode": episodes, **values})
+
+    tables = [table("train", 0, np.arange(1, 41)), table("train", 1, np.arange(1, 41)),
+              table("test", 1, np.arange(1, 9))]
+    cfg = {"seed": 0, "learner": {"name": "dl", "episodes": 40}, "store": None}
+    loggers = {}
+    for how in ("direct", "client"):
+        logger = MLflowLogger(cfg, tmp_path / how / "job", None, None)
+        assert logger.run_dir is not None  # a file store
+        if how == "client":
+            logger.run_dir = None  # MLflow's own writer: log_batch
+        for t in tables:
+            logger.log_run(t)
+        logger.finish({}, [])
+        loggers[how] = logger
+    keys = [f"{phase}/{m}" for phase in ("train", "test") for m in MEASURES]
+    runs = {how: lg.root / "mlruns" / lg.experiment_id / lg.run_id for how, lg in loggers.items()}
+    for key in keys:
+        assert (runs["direct"] / "metrics" / key).read_bytes() == (runs["client"] / "metrics" / key).read_bytes()
+
+    train = pd.concat(tables[:2]).groupby("episode")[list(MEASURES)].mean()
+    client = tracking.MlflowClient(tracking_uri=(loggers["direct"].root / "mlruns").as_uri())
+    run = client.get_run(loggers["direct"].run_id)
+    assert run.info.status == "FINISHED" and set(run.data.metrics) == set(keys)
+    for m in MEASURES:
+        history = sorted(client.get_metric_history(run.info.run_id, f"train/{m}"), key=lambda h: h.step)
+        assert [h.step for h in history] == train.index.tolist()
+        assert [h.value for h in history] == train[m].tolist()  # exact: the repr round-trips
+        history = sorted(client.get_metric_history(run.info.run_id, f"test/{m}"), key=lambda h: h.step)
+        assert [h.value for h in history] == tables[2][m].tolist()
+        assert run.data.metrics[f"test/{m}"] == tables[2][m].iat[-1]  # the latest value: the last step
+
+
 def test_an_unknown_logger_is_one_line(tmp_path):
     import os
     import subprocess
