@@ -7,7 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dribble import reference, report
+from dribble import reference, report, stats
+from dribble.report import paper_claims
 from dribble import thresholds as th
 
 PLUGINS = {  # method -> (learner, transfer, q_init, source)
@@ -201,7 +202,7 @@ def test_figure5_takes_the_papers_pick_else_the_best_reward_sum():
 def test_identical_initializations_are_reported_not_ranked():
     same = [rows(m, j, t_dp=lambda r, e: 40 + e) for j, m in enumerate(["DL pessimistic", "DL zeros", "DL optimistic"])]
     configs = report.configurations(pd.concat(same))
-    claim = report._best_init_claim(report.learned(configs, "DL"), "DL", "DL zeros best")
+    claim = paper_claims._best_init_claim(report.learned(configs, "DL"), "DL", "DL zeros best")
     assert claim.status == "fails by construction" and "identical" in claim.ours and "not tested" in claim.test
     assert report.identical_families(configs) == ["DL"]
     assert "Q + c" in "\n".join(report.invariance_markdown(configs))
@@ -222,7 +223,7 @@ def _inits(shift, sd, runs=6):
 @pytest.mark.parametrize("shift, sd, status", [(1.0, 0.1, "reproduced"), (-1.0, 0.1, "contradicted"),
                                                (0.05, 1.0, "undecided")])
 def test_initializations_are_ordered_by_a_permutation_test_on_run_level_reward_sums(shift, sd, status):
-    claim = report._best_init_claim(report.learned(_inits(shift, sd), "DL"), "DL", "DL zeros best")
+    claim = paper_claims._best_init_claim(report.learned(_inits(shift, sd), "DL"), "DL", "DL zeros best")
     assert claim.status == status
     assert claim.n == 6 and claim.unit == report.RUNS and "Welch" in claim.test and "diff" in claim.ci
     if status == "undecided":
@@ -289,8 +290,8 @@ def test_training_table_gives_runs_se_and_a_bootstrap_ci_of_each_mean():
 @pytest.mark.parametrize("lo, hi, status", [(0.25, 0.28, "reproduced"), (0.10, 0.50, "undecided"),
                                             (0.30, 0.35, "contradicted"), (float("nan"), float("nan"), "undecided")])
 def test_value_claims_hold_the_papers_value_against_the_ci(lo, hi, status):
-    iv = report.st.Interval(0.27, lo, hi, 5)
-    claim = report._value_claim("k", "text", iv, 0.266, 0.266 / 1.5, 0.266 * 1.5, report.RUNS, "ratio")
+    iv = stats.Interval(0.27, lo, hi, 5)
+    claim = paper_claims._value_claim("k", "text", iv, 0.266, 0.266 / 1.5, 0.266 * 1.5, report.RUNS, "ratio")
     assert claim.status == status
 
 

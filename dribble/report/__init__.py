@@ -1,0 +1,91 @@
+"""The paper's figures, Table 2 and a summary from a collected sweep table.
+
+The report is driven by the data: each figure is drawn when the sweep holds the configurations
+it shows (Figure 2 needs DL runs, Figure 4 transfers from more than one source, Table 2 test
+rows, ...), so one function serves ``experiment=exp1_dl`` as well as ``experiment=paper``.
+Files written into the sweep folder:
+
+- ``fig2_dl``, ``fig3_transfer``, ``fig4_sources``, ``fig5_best`` (PNG and PDF), and
+  ``learning_curve.png`` with every training curve when some configuration is in none of them
+  (another learner, another simulator);
+- ``table2.csv`` (method, t_dp_s, t_dp_sd, pct_t_fs, pct_t_fs_sd, protocol: every row by the test
+  protocol), ``table2_per_row.csv`` (each row as the paper's was made, ``evaluate.table2_row``) and
+  ``table2.md`` (both, ours beside the paper's, with the difference);
+- ``summary.md``: final training values, time to threshold and its ratios, and the claims of
+  the paper's section 6 checked against our numbers.
+"""
+from __future__ import annotations
+from __future__ import annotations
+
+import dataclasses
+import logging
+from pathlib import Path
+
+import pandas as pd
+
+from .. import reference
+from .configuration import (FAMILY_ORDER, PAPER_BEST, Q_ORDER, SOURCE_ORDER, Configuration, best_of,
+                            configurations, identical_families, learned, swept_columns)
+from .paper_claims import (BY_CONSTRUCTION, CONTRADICTED, EPISODES, NOT_CHECKED, REPRODUCED, RUNS, UNDECIDED, Claim,
+                           Comparison, claims, claims_frame, claims_markdown)
+from .paper_figures import draw, draw_figures
+from .settings import Settings
+from .summary import invariance_markdown, summary_markdown
+from .tables import fitness_direction, run_level, table2, table2_episodes, table2_markdown, training_table
+
+# What ``from dribble.report import X`` gives: the entry point and the parts a caller composes.
+__all__ = ["BY_CONSTRUCTION", "CONTRADICTED", "EPISODES", "FAMILY_ORDER", "NOT_CHECKED", "PAPER_BEST", "Q_ORDER",
+           "REPRODUCED", "RUNS", "SOURCE_ORDER", "UNDECIDED", "Claim", "Comparison", "Configuration", "Settings",
+           "best_of", "claims", "claims_frame", "claims_markdown", "configurations", "draw", "draw_figures",
+           "fitness_direction", "identical_families", "invariance_markdown", "learned", "report", "run_level",
+           "summary_markdown", "swept_columns", "table2", "table2_episodes", "table2_markdown", "training_table"]
+log = logging.getLogger("dribble")
+
+
+def report(episodes: pd.DataFrame, out_dir: Path, settings: Settings | None = None,
+           figures: bool = True) -> dict[str, Path]:
+    """Write every figure (unless ``figures`` is false) and table the sweep's data supports into
+    ``out_dir``; returns them by name."""
+    from ..results import atomic_write_text
+    from ..sim2sim import sim2sim_figure, sim2sim_markdown, sim2sim_table
+
+    out_dir = Path(out_dir)
+    settings = settings or Settings.for_sweep(out_dir)
+    ran = sorted(set(episodes["experiment"].astype(str))) if "experiment" in episodes else []
+    if not settings.experiment and len(ran) == 1:
+        settings = dataclasses.replace(settings, experiment=ran[0])
+    if settings.experiment == "default":  # no experiment: a sweep of the user's own
+        settings = dataclasses.replace(settings, experiment="")
+    configs = configurations(episodes)
+    written: dict[str, Path] = draw(configs, out_dir, settings) if figures else {}
+
+    uniform = table2(configs, settings.window)
+    table = table2(configs, settings.window, per_row=True)  # the paper's table, each row as it was made
+    if len(table):
+        atomic_write_text(out_dir / "table2.csv", uniform.to_csv(index=False, float_format="%.4f"))
+        atomic_write_text(out_dir / "table2_per_row.csv", table.to_csv(index=False, float_format="%.4f"))
+        atomic_write_text(out_dir / "table2.md", table2_markdown(table, reference.table2(), settings.window, uniform))
+        written.update(table2=out_dir / "table2.csv", table2_per_row=out_dir / "table2_per_row.csv",
+                       table2_md=out_dir / "table2.md")
+    elif any(len(c.test) for c in configs.values()):
+        log.warning("report: no test episodes inside evaluate.window=%s; Table 2 not written", list(settings.window))
+
+    cross = sim2sim_table(episodes, settings.window)
+    if len(cross):
+        atomic_write_text(out_dir / "sim2sim.csv", cross.to_csv(index=False, float_format="%.4f"))
+        atomic_write_text(out_dir / "sim2sim.md", sim2sim_markdown(cross, settings.window))
+        written.update(sim2sim=out_dir / "sim2sim.csv")
+        if figures:
+            sim2sim_figure(cross, out_dir / "sim2sim.png")
+
+    measured = fitness_direction(configs, settings.smooth)
+    direction = measured or "down"  # too few episodes to tell: MODEL.md's "F decreases as learning proceeds"
+    training = training_table(configs, settings.smooth, settings.thresholds, direction)
+    claim_list = claims(configs, table, training, settings, direction)
+    text = summary_markdown(configs, table, training, claim_list, settings, measured, out_dir.name)
+    if claim_list:
+        atomic_write_text(out_dir / "claims.csv", claims_frame(claim_list).to_csv(index=False))
+        written["claims"] = out_dir / "claims.csv"
+    atomic_write_text(out_dir / "summary.md", text)
+    written["summary"] = out_dir / "summary.md"
+    return written

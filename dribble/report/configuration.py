@@ -1,0 +1,116 @@
+"""The sweep's configurations: one per job, with its identity (learner, transfer, q_init, source,
+profile) and its rows, and the picks the paper's figures and claims compare (the best
+initialization of each method)."""
+from __future__ import annotations
+
+import pandas as pd
+from dataclasses import dataclass, field
+
+from .. import thresholds as th
+
+Q_ORDER = ("pessimistic", "zeros", "optimistic")
+SOURCE_ORDER = ("best", "fast", "slow")
+FAMILY_ORDER = ("DL", "CoSh", "NASh")
+PAPER_BEST = {"DL": "zeros", "CoSh": "pessimistic", "NASh": "optimistic"}  # section 6, Figure 5
+TRANSFER_FAMILY = {"none": "DL", "cosh": "CoSh", "nash": "NASh"}
+
+
+@dataclass
+class Configuration:
+    """One configuration of the sweep (one job): its identity and its rows."""
+
+    label: str
+    learner: str
+    transfer: str
+    q_init: str
+    source: str
+    profile: str
+    train: pd.DataFrame = field(repr=False)
+    test: pd.DataFrame = field(repr=False)
+    table2_row: str = "test"  # evaluate.table2_row: how the per-row Table 2 computes this method's row
+
+    @property
+    def family(self) -> str:
+        if self.learner == "source_only":
+            return "source"
+        if self.learner == "rl_flc":
+            return "RL-FLC"
+        if self.learner == "decentralized":
+            return TRANSFER_FAMILY.get(self.transfer, self.transfer)
+        return self.learner
+
+    @property
+    def runs(self) -> int:
+        return int(self.train["run"].nunique()) if len(self.train) else 0
+
+    @property
+    def episodes(self) -> int:
+        return int(self.train["episode"].max()) if len(self.train) else 0
+
+
+DISTINGUISHING = ("simulator", "profile", "noise", "seed", "experiment")  # what else tells two jobs apart
+SHOWN_WITH_NAME = ("noise", "seed")  # shown as name=value in a label; swept config keys (dotted) are too
+
+
+def swept_columns(df: pd.DataFrame) -> list[str]:
+    """The columns a collection added for the config values its jobs differ in (dotted keys)."""
+    return [c for c in df.columns if "." in str(c)]
+
+
+def configurations(episodes: pd.DataFrame) -> dict[str, Configuration]:
+    """The sweep's configurations in job order, keyed by a unique label: the method name, and
+    where two jobs share it, what differs between them ("NASh optimistic (physics)"), else the
+    job number."""
+    df = episodes if "job" in episodes.columns else episodes.assign(job=0)
+    first = df.sort_values("phase", key=lambda p: p != "train", kind="stable").drop_duplicates("job")
+    jobs = first.sort_values("job").reset_index(drop=True)  # one row per job, its training noise when it trained
+    labels = jobs["method"].astype(str).tolist()
+    for method in jobs["method"][jobs["method"].duplicated()].unique():
+        same = jobs.index[jobs["method"] == method]
+        candidates = [*swept_columns(jobs), *DISTINGUISHING]
+        differing = [c for c in candidates if c in jobs and jobs.loc[same, c].astype(str).nunique() > 1]
+        if any("." in c for c in differing):  # a swept value says it; noise and the like follow from it
+            differing = [c for c in differing if "." in c]
+        for i in same:
+            extra = ", ".join(f"{c}={jobs.at[i, c]}" if c in SHOWN_WITH_NAME or "." in c else str(jobs.at[i, c])
+                              for c in differing)
+            labels[i] = f"{method} ({extra})"
+        if len({labels[i] for i in same}) < len(same):
+            for i in same:
+                labels[i] = f"{method} (job {jobs.at[i, 'job']})"
+    out: dict[str, Configuration] = {}
+    parts = dict(tuple(df.groupby(["job", "phase"], sort=False, observed=True)))  # one pass over the table
+    empty = df.iloc[:0]
+    for i, row in jobs.iterrows():
+        out[labels[i]] = Configuration(labels[i], str(row["learner"]), str(row["transfer"]), str(row["q_init"]),
+                                       str(row["source"]), str(row["profile"]),
+                                       parts.get((row["job"], "train"), empty), parts.get((row["job"], "test"), empty),
+                                       str(row.get("table2_row", "test")))
+    return out
+
+
+def learned(configs: dict[str, Configuration], family: str, source: str | None = "best") -> list[Configuration]:
+    """Configurations of one method (DL, CoSh, NASh) that trained, Q initializations in the paper's order."""
+    found = [c for c in configs.values()
+             if c.family == family and len(c.train) and (source is None or family == "DL" or c.source == source)]
+    return sorted(found, key=lambda c: (Q_ORDER.index(c.q_init) if c.q_init in Q_ORDER else len(Q_ORDER), c.label))
+
+
+def best_of(configs: dict[str, Configuration], family: str) -> Configuration | None:
+    """Figure 5's pick for a method: the paper's best initialization when the sweep has it, else
+    the configuration with the highest final-window reward sum (the paper's best-run rule)."""
+    candidates = learned(configs, family)
+    for c in candidates:
+        if c.q_init == PAPER_BEST[family]:
+            return c
+    return max(candidates, key=lambda c: th.reward_score(c.train), default=None)
+
+
+def identical_families(configs: dict[str, Configuration]) -> list[str]:
+    """The methods whose runs are identical for every Q initialization the sweep holds."""
+    out = []
+    for family in FAMILY_ORDER:
+        found = [c for c in learned(configs, family) if c.q_init in Q_ORDER]
+        if len(found) > 1 and th.curves_identical([c.train for c in found]):
+            out.append(family)
+    return out

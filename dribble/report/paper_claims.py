@@ -1,0 +1,415 @@
+"""The claims of the paper's section 6 as hypotheses: each a declared statistic, test and verdict."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .. import reference
+from .. import stats as st
+from .. import thresholds as th
+from .configuration import FAMILY_ORDER, PAPER_BEST, Q_ORDER, SOURCE_ORDER, Configuration, best_of, learned
+from .formatting import _fmt, _interval, _num, _p
+from .settings import Settings
+from .tables import run_level, table2_episodes
+
+# Claim checks: how close counts as "reproduced" (declared here so that the summary can say it).
+RATIO_FACTOR = 1.5        # time-to-threshold ratios within a factor 1.5 of the paper's
+ASYMPTOTE_SLACK = 300     # DL's asymptote within 1500 +- 300 episodes ("about 1500")
+SPEEDUP_POINTS = 10.0     # a t_DP reduction within 10 percentage points of the paper's
+ASYMPTOTE_RESAMPLES = 2000  # resamples of whole mean curves (runs x episodes) for the asymptote's CI
+IDENTICAL_RUNS = ("the three initializations give identical runs (see Q initialization): the claim cannot hold "
+                  "in this profile")
+
+
+REPRODUCED, CONTRADICTED, UNDECIDED = "reproduced", "contradicted", "undecided"
+BY_CONSTRUCTION, NOT_CHECKED = "fails by construction", "not checked"
+RUNS = "runs"                 # the statistical unit: each run's final-window mean (all runs of the method)
+EPISODES = "test episodes"    # the episodes of a Table 2 row: one best run's policy
+
+
+@dataclass
+class Claim:
+    """A claim of the paper as a hypothesis: what it says, the verdict, what we measured, and the
+    statistic, CI and test the verdict rests on."""
+
+    text: str
+    status: str  # reproduced | contradicted | undecided | fails by construction | not checked
+    ours: str
+    key: str = ""
+    n: int | None = None        # samples per group the verdict rests on
+    unit: str = RUNS            # what a sample is (RUNS, EPISODES)
+    ci: str = ""                # the statistic and its 95 % CI, beside the paper's value
+    test: str = ""              # the test and its p-values, or the rule for a CI
+    needed: int | None = None   # samples per group that would decide an undecided claim at 80 % power
+
+    @property
+    def verdict(self) -> str:
+        if self.status == UNDECIDED and self.n is not None:
+            return f"undecided with {self.n} {self.unit if self.unit == RUNS else 'episodes'}"
+        return self.status
+
+    @property
+    def needed_text(self) -> str:
+        if self.status != UNDECIDED:
+            return ""
+        unit = "runs" if self.unit == RUNS else "test episodes"
+        if self.needed is None:
+            if "CI undefined" in self.ci:
+                return "The CI is undefined (too few runs reach the threshold): more runs of this length cannot decide it"
+            return "More samples cannot be sized: no effect observed (equal, or constant, values)"
+        return f"About {self.needed} {unit} per group would decide it (80 % power)"
+
+
+@dataclass
+class Comparison:
+    """One directional comparison: mean(a) is ``alternative`` ("less", "greater") than mean(b)."""
+
+    name: str
+    a: np.ndarray
+    b: np.ndarray
+    alternative: str
+    paper_d: float | None = None
+    paired: bool = False
+
+    def run(self) -> dict:
+        a, b = np.asarray(self.a, dtype=float), np.asarray(self.b, dtype=float)
+        other = "greater" if self.alternative == "less" else "less"
+        if self.paired:
+            d = a - b
+            p, q = st.sign_flip_test(d, self.alternative), st.sign_flip_test(d, other)
+            iv = st.paired_difference(d)
+            eff = float(d.mean() / d.std(ddof=1)) if len(d) > 1 and d.std(ddof=1) > 0 else float("nan")
+        else:
+            p, q = st.permutation_test(a, b, self.alternative), st.permutation_test(a, b, other)
+            iv = st.difference(a, b)
+            eff = st.cohens_d(a, b)
+        sizes = [abs(x) for x in (eff, self.paper_d) if x is not None and not math.isnan(x)]
+        needed = st.runs_needed(max(sizes), paired=self.paired) if sizes else None
+        if needed is not None and needed <= min(len(a), len(b)):
+            # the paper's larger effect asks for fewer samples than we have: the observed effect decides
+            needed = st.runs_needed(abs(eff), paired=self.paired) if not math.isnan(eff) else None
+        return {"p": p, "p_other": q, "diff": iv, "d": eff, "needed": needed}
+
+
+def _ordering_claim(key: str, text: str, comparisons: list[Comparison], unit: str, note: str = "") -> Claim:
+    """Every comparison must hold (intersection-union: each one-sided test at alpha); the claim is
+    contradicted when one is significant the other way (at alpha / m, m comparisons)."""
+    results = [c.run() for c in comparisons]
+    m, alpha = len(results), st.ALPHA
+    if all(r["p"] < alpha for r in results):
+        status = REPRODUCED
+    elif any(r["p_other"] < alpha / m for r in results):
+        status = CONTRADICTED
+    else:
+        status = UNDECIDED
+    open_ = [r["needed"] for r in results if r["p"] >= alpha]
+    needed = None if not open_ or any(n is None for n in open_) else max(open_)
+    n = min(min(len(c.a), len(c.b)) for c in comparisons)
+    kind = "paired sign-flip test" if comparisons[0].paired else "permutation test of Welch's t"
+    ours = "; ".join(f"{c.name}: {_num(np.mean(c.a))} vs {_num(np.mean(c.b))}" for c in comparisons)
+    ci = "; ".join(f"{c.name.split(':')[0]} diff {_num(r['diff'].estimate)} {_interval(r['diff'])}"
+                   for c, r in zip(comparisons, results))
+    test = (f"one-sided {kind} per comparison, p = " + ", ".join(_p(r["p"]) for r in results)
+            + (f" (all < {alpha:g} to reproduce; the other way < {alpha / m:.3g} contradicts)" if m > 1 else ""))
+    return Claim(text, status, ours + (f" ({note})" if note else ""), key, n, unit, ci, test, needed)
+
+
+def _value_claim(key: str, text: str, iv: st.Interval, paper: float, low: float, high: float, unit: str,
+                 name: str, digits: int = 2, ours: str = "", scale: float = 1.0,
+                 how: str = f"bootstrap CI ({st.RESAMPLES} resamples)") -> Claim:
+    """The paper's value against the CI: contradicted when outside it; reproduced when inside it
+    and the CI lies within the declared tolerance [low, high] around it; else undecided."""
+    if not iv.defined:
+        status = UNDECIDED
+    elif not iv.contains(paper):
+        status = CONTRADICTED
+    elif low <= iv.lo and iv.hi <= high:
+        status = REPRODUCED
+    else:
+        status = UNDECIDED
+    needed = st.runs_to_decide_value(iv, paper, min(paper - low, high - paper)) if status == UNDECIDED else None
+    ci = f"{name} {_num(scale * iv.estimate, digits)} {_interval(iv, digits, scale)} (paper {_num(scale * paper, digits)})"
+    test = (f"{how}: the paper's value outside it contradicts; inside it, with "
+            f"the CI within [{_num(scale * low, digits)}, {_num(scale * high, digits)}], reproduces")
+    return Claim(text, status, ours or ci, key, iv.n, unit, ci, test, needed)
+
+
+def _paper_d(a: str, b: str, column: str) -> float | None:
+    ref = reference.table2().set_index("method")
+    if a not in ref.index or b not in ref.index:
+        return None
+    col = "t_dp" if column == "t_dp" else "pct_t_fs"
+    return st.paper_d(ref.loc[a, f"{col}_s" if col == "t_dp" else col], ref.loc[a, f"{col}_sd"],
+                      ref.loc[b, f"{col}_s" if col == "t_dp" else col], ref.loc[b, f"{col}_sd"])
+
+
+def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.DataFrame, settings: Settings,
+           direction: str) -> list[Claim]:
+    """Every claim of the paper's section 6 as a hypothesis on run-level values (or, for Table 2's
+    claims, on the test episodes of each best run), with its verdict."""
+    out: list[Claim] = []
+    paper = reference.CLAIMS
+    tested = set(table["method"]) if len(table) else set()
+    runs = {c.label: run_level(c.train) for c in configs.values() if len(c.train)}
+
+    # DL: asymptote after about 1500 episodes.
+    text = "DL reaches its asymptote after about 1500 episodes"
+    dl = best_of(configs, "DL")
+    if dl is not None and dl.episodes >= paper["dl_asymptote"] and dl.runs >= 2:
+        curves = th.run_curves(dl.train, "fitness")
+        smooth = th.smooth_rows(curves.to_numpy(), settings.smooth)
+        episodes = curves.columns.to_numpy()[curves.shape[1] - smooth.shape[1]:]
+        at = th.settle_episode(th.mean_curve(dl.train, "fitness", settings.smooth))
+        rng = np.random.default_rng(st.SEED)
+        n = len(smooth)
+        draws = rng.integers(0, n, size=(ASYMPTOTE_RESAMPLES, n)) + n * np.arange(ASYMPTOTE_RESAMPLES)[:, None]
+        counts = np.bincount(draws.ravel(), minlength=ASYMPTOTE_RESAMPLES * n).reshape(ASYMPTOTE_RESAMPLES, n)
+        boot = th.settle_episodes(counts @ smooth / n, episodes)
+        lo, hi = st._percentile(boot, st.LEVEL)
+        iv = st.Interval(float("inf") if at is None else float(at), lo, hi, n)
+        p0 = paper["dl_asymptote"]
+        out.append(_value_claim("dl_asymptote", text, iv, p0, p0 - ASYMPTOTE_SLACK, p0 + ASYMPTOTE_SLACK, RUNS,
+                                "settle episode of the mean smoothed F", 0,
+                                f"{dl.label}: smoothed F settles (within 10 % of its range) from episode {_fmt(at)}",
+                                how=f"bootstrap CI over runs ({ASYMPTOTE_RESAMPLES} resamples of the mean curve)"))
+    else:
+        out.append(Claim(text, NOT_CHECKED, "needs DL runs of at least 1500 episodes", "dl_asymptote"))
+
+    # Initializations: DL zeros best; pessimistic -> control, optimistic -> speed; CoSh pess., NASh opt.
+    for family, text in (("DL", "DL: zeros is the best of the three initializations"),
+                         ("CoSh", "CoSh: pessimistic is the best initialization"),
+                         ("NASh", "NASh: optimistic is the best initialization")):
+        out.append(_best_init_claim(learned(configs, family), family, text))
+    out.append(_init_tradeoff_claim(learned(configs, "DL"), runs))
+
+    # Time to threshold, per run, and its ratios (Figure 5).
+    picks = {f: best_of(configs, f) for f in FAMILY_ORDER}
+    sign = "<=" if direction == "down" else ">="
+    if all(picks.values()):
+        times = {f: {t: th.run_times_to_threshold(c.train, t, direction, settings.smooth).to_numpy()
+                     for t in settings.thresholds} for f, c in picks.items()}
+
+        def reached(t):
+            return ", ".join(f"{f} {int(np.isfinite(times[f][t]).sum())}/{len(times[f][t])} runs, median "
+                             f"{_fmt(float(np.median(times[f][t])))}" for f in FAMILY_ORDER)
+
+        for t in settings.thresholds:
+            if t == paper["threshold"]:
+                iv = st.bootstrap(times["NASh"][t], "median")
+                p0 = paper["nash_episodes"]
+                out.append(_value_claim(f"nash_reach_{t:g}", f"NASh reaches F = {t:g} in {p0} episodes", iv, p0,
+                                        p0 / RATIO_FACTOR, p0 * RATIO_FACTOR, RUNS,
+                                        "median over runs of each run's first episode with smoothed F "
+                                        f"{sign} {t:g}", 0, f"per run: {reached(t)}"))
+            for other, key in (("DL", "nash_over_dl"), ("CoSh", "nash_over_cosh")):
+                iv = st.ratio(times["NASh"][t], times[other][t], "median")
+                p0 = paper[key]
+                out.append(_value_claim(f"{key}_{t:g}", f"Threshold F = {t:g}: NASh needs {100 * p0:.1f} % of "
+                                 f"{other}'s episodes to reach it (paper: at F = {paper['threshold']:g})", iv, p0,
+                                 p0 / RATIO_FACTOR, p0 * RATIO_FACTOR, RUNS,
+                                 "ratio of median times (%)", 1, f"per run: {reached(t)}", scale=100.0))
+    else:
+        out.append(Claim("NASh reaches the fitness threshold in 331 episodes, 26.6 % of DL's and 39.5 % of CoSh's",
+                         NOT_CHECKED, "needs trained DL, CoSh and NASh runs", "nash_over_dl"))
+
+    # Table 2: NASh's t_DP against DL's and CoSh's: the test episodes of each best run.
+    labels = {f: (c.label if c is not None else None) for f, c in picks.items()}
+    t2_unit_note = "unit: the test episodes of each best run (Table 2), a statement about the tested policies"
+    for other, key in (("DL", "nash_shorter_than_dl"), ("CoSh", "nash_shorter_than_cosh")):
+        text = f"NASh's t_DP (Table 2) is {paper[key]:g} % shorter than {other}'s"
+        if labels["NASh"] in tested and labels[other] in tested:
+            a = table2_episodes(configs[labels["NASh"]], settings.window)["t_dp"].to_numpy()
+            b = table2_episodes(configs[labels[other]], settings.window)["t_dp"].to_numpy()
+            r = st.ratio(a, b)
+            iv = st.Interval(1 - r.estimate, 1 - r.hi, 1 - r.lo, r.n)
+            p0 = paper[key] / 100
+            out.append(_value_claim(key, text, iv, p0, p0 - SPEEDUP_POINTS / 100, p0 + SPEEDUP_POINTS / 100,
+                                    EPISODES, "% shorter, 100 (1 - mean NASh / mean " + other + ")", 1,
+                                    f"{labels['NASh']} {_num(a.mean())} s ({len(a)} episodes), {labels[other]} "
+                                    f"{_num(b.mean())} s ({len(b)} episodes); {t2_unit_note}", scale=100.0))
+        else:
+            out.append(Claim(text, NOT_CHECKED, f"needs Table 2 rows of NASh and {other}", key))
+
+    # The method, not the tested policy: every run's final-window t_DP.
+    text = "NASh learns faster dribbling than DL and CoSh (final-window t_DP over all runs)"
+    if all(labels.values()) and all(runs[labels[f]].shape[0] >= 2 for f in FAMILY_ORDER):
+        nash = runs[labels["NASh"]]["t_dp"].to_numpy()
+        out.append(_ordering_claim("nash_fastest", text, [
+            Comparison(f"NASh < {f}: t_DP", nash, runs[labels[f]]["t_dp"].to_numpy(), "less") for f in ("DL", "CoSh")],
+            RUNS, "mean final-window t_DP (s) over runs; the method-level reading of Table 2's ordering"))
+    else:
+        out.append(Claim(text, NOT_CHECKED, "needs DL, CoSh and NASh runs", "nash_fastest"))
+
+    # D-RL against RL-FLC (Table 2 rows: the best runs' test episodes).
+    text = "D-RL is faster and commits fewer faults than RL-FLC (paper: 9 % faster, 10.5 points fewer)"
+    if labels["DL"] in tested and "RL-FLC" in tested:
+        d = table2_episodes(configs[labels["DL"]], settings.window)
+        f = table2_episodes(configs["RL-FLC"], settings.window)
+        out.append(_ordering_claim("drl_vs_rlflc", text, [
+            Comparison(f"{labels['DL']} < RL-FLC: {col}", d[col].to_numpy(), f[col].to_numpy(), "less",
+                       _paper_d(labels["DL"], "RL-FLC", col)) for col in ("t_dp", "pct_t_fs")],
+            EPISODES, t2_unit_note))
+    else:
+        out.append(Claim(text, NOT_CHECKED, "needs Table 2 rows of DL zeros and RL-FLC", "drl_vs_rlflc"))
+
+    # Sources (fixed controllers: their test episodes are samples of the controller itself).
+    src = {s: f"{s.capitalize()} source" for s in SOURCE_ORDER}
+    if all(v in tested for v in src.values()):
+        ep = {s: table2_episodes(configs[v], settings.window) for s, v in src.items()}
+
+        def cmp(s, o, col, alt):
+            return Comparison(f"{s} {'<' if alt == 'less' else '>'} {o}: {col}", ep[s][col].to_numpy(),
+                              ep[o][col].to_numpy(), alt, _paper_d(src[s], src[o], col))
+
+        note = "unit: test episodes of each source (a fixed controller)"
+        out.append(_ordering_claim("sources_fast", "Sources: the fast source is the quickest and loses the ball most",
+                                   [cmp("fast", "best", "t_dp", "less"), cmp("fast", "slow", "t_dp", "less"),
+                                    cmp("fast", "best", "pct_t_fs", "greater"),
+                                    cmp("fast", "slow", "pct_t_fs", "greater")], EPISODES, note))
+        out.append(_ordering_claim("sources_slow", "Sources: the slow source is the slowest and loses the ball least",
+                                   [cmp("slow", "best", "t_dp", "greater"), cmp("slow", "fast", "t_dp", "greater"),
+                                    cmp("slow", "best", "pct_t_fs", "less"),
+                                    cmp("slow", "fast", "pct_t_fs", "less")], EPISODES, note))
+    else:
+        for key, text in (("sources_fast", "Sources: the fast source is the quickest and loses the ball most"),
+                          ("sources_slow", "Sources: the slow source is the slowest and loses the ball least")):
+            out.append(Claim(text, NOT_CHECKED, "needs Table 2 rows of the three sources", key))
+    out += _source_quality_claims(configs, runs)
+    out += _reward_claims(configs, runs, settings.smooth)
+    return out
+
+
+
+def _best_init_claim(found: list[Configuration], family: str, text: str) -> Claim:
+    key = f"best_init_{family.lower()}"
+    inits = {c.q_init for c in found}
+    if not set(Q_ORDER) <= inits:
+        return Claim(text, NOT_CHECKED, f"needs {family} runs with the three initializations", key)
+    found = [c for c in found if c.q_init in Q_ORDER]
+    if th.curves_identical([c.train for c in found]):
+        return Claim(text, BY_CONSTRUCTION, IDENTICAL_RUNS, key, found[0].runs, RUNS,
+                     test="not tested: every run is the same for the three initializations")
+    score = {c.q_init: run_level(c.train)["reward_sum"].to_numpy() for c in found}
+    best = PAPER_BEST[family]
+    return _ordering_claim(key, text, [Comparison(f"{best} > {q}: reward sum", score[best], score[q], "greater")
+                                       for q in Q_ORDER if q != best], RUNS,
+                           "final-window reward sum, mean over runs")
+
+
+def _init_tradeoff_claim(found: list[Configuration], runs: dict[str, pd.DataFrame]) -> Claim:
+    text = "DL: pessimistic favours ball control (lower %t_FS), optimistic favours speed (lower t_DP)"
+    by_q = {c.q_init: c for c in found}
+    if not set(Q_ORDER) <= set(by_q):
+        return Claim(text, NOT_CHECKED, "needs DL runs with the three initializations", "dl_init_tradeoff")
+    if th.curves_identical([by_q[q].train for q in Q_ORDER]):
+        return Claim(text, BY_CONSTRUCTION, IDENTICAL_RUNS, "dl_init_tradeoff", by_q["zeros"].runs, RUNS,
+                     test="not tested: every run is the same for the three initializations")
+    pess, opt = runs[by_q["pessimistic"].label], runs[by_q["optimistic"].label]
+    return _ordering_claim("dl_init_tradeoff", text, [
+        Comparison("pessimistic < optimistic: %t_FS", pess["pct_t_fs"].to_numpy(), opt["pct_t_fs"].to_numpy(), "less"),
+        Comparison("optimistic < pessimistic: t_DP", opt["t_dp"].to_numpy(), pess["t_dp"].to_numpy(), "less")],
+        RUNS, "final-window values, mean over runs")
+
+
+def _source_quality_claims(configs: dict[str, Configuration], runs: dict[str, pd.DataFrame]) -> list[Claim]:
+    """Experiment iv, one claim per transfer: with some source other than the best one, the
+    final-window t_DP or %t_FS over runs differs from the best source's (two-sided permutation
+    tests of Welch's t, Bonferroni over the m comparisons). A difference can be shown, its absence
+    cannot: the claim is reproduced or undecided, never contradicted."""
+    out = []
+    for family in ("CoSh", "NASh"):
+        key = f"source_quality_{family.lower()}"
+        text = f"{family}: the knowledge transfer result depends on the source's quality (experiment iv)"
+        by_source: dict[str, Configuration] = {}
+        for c in learned(configs, family, source=None):
+            if c.q_init == PAPER_BEST[family]:
+                by_source.setdefault(c.source, c)
+        if "best" not in by_source or len(by_source) < 2 or any(c.runs < 2 for c in by_source.values()):
+            out.append(Claim(text, NOT_CHECKED, f"needs {family} {PAPER_BEST[family]} runs with the best and "
+                                                "another source", key))
+            continue
+        ref = runs[by_source["best"].label]
+        others = sorted((s for s in by_source if s != "best"),
+                        key=lambda s: SOURCE_ORDER.index(s) if s in SOURCE_ORDER else 9)
+        results = []
+        for s in others:
+            r = runs[by_source[s].label]
+            for col in ("t_dp", "pct_t_fs"):
+                a, b = r[col].to_numpy(), ref[col].to_numpy()
+                p = min(1.0, 2 * min(st.permutation_test(a, b, "less"), st.permutation_test(a, b, "greater")))
+                results.append((s, col, p, st.difference(a, b), st.cohens_d(a, b)))
+        m = len(results)
+        level = st.ALPHA / m
+        status = REPRODUCED if any(p < level for *_, p, _, _ in results) else UNDECIDED
+        sizes = [abs(d) for *_, d in results if not math.isnan(d)]
+        needed = None
+        if status == UNDECIDED and sizes and max(sizes) > 0:
+            needed = st.runs_needed(max(sizes), alpha=level / 2)
+        ours = "; ".join(f"{s} source {col} {_num(float(runs[by_source[s].label][col].mean()))} vs best "
+                         f"{_num(float(ref[col].mean()))}" for s, col, *_ in results)
+        ci = "; ".join(f"{s} - best {col} {_num(iv.estimate)} {_interval(iv)}" for s, col, _, iv, _ in results)
+        test = (f"two-sided permutation tests of Welch's t, p = {', '.join(_p(p) for *_, p, _, _ in results)} "
+                f"(any < {level:.3g}, Bonferroni over {m}, reproduces; no difference cannot contradict)")
+        out.append(Claim(text, status, "final-window values over runs: " + ours, key,
+                         min(c.runs for c in by_source.values()), RUNS, ci, test, needed))
+    return out
+
+
+def _reward_claims(configs: dict[str, Configuration], runs: dict[str, pd.DataFrame], smooth: int) -> list[Claim]:
+    """Figure 5's mean-reward remarks (section 6), on every run's final-window mean reward."""
+    picks = {f: best_of(configs, f) for f in FAMILY_ORDER}
+    if not all(picks.values()) or any(c.runs < 2 for c in picks.values()):
+        return [Claim("Mean rewards of Figure 5 (NASh highest for Agent_x, DL highest for Agent_y and Agent_θ)",
+                      NOT_CHECKED, "needs trained DL, CoSh and NASh runs (at least 2 each)", "rewards")]
+    v = {f: runs[c.label] for f, c in picks.items()}
+
+    def cmp(a, b, col):
+        return Comparison(f"{a} > {b}: {col}", v[a][col].to_numpy(), v[b][col].to_numpy(), "greater")
+
+    out = [_ordering_claim("reward_x", "NASh has the highest final mean reward of Agent_x and DL the lowest",
+                           [cmp("NASh", "CoSh", "reward_x"), cmp("CoSh", "DL", "reward_x")], RUNS,
+                           "final-window mean reward over runs")]
+    for col, agent in (("reward_y", "Agent_y"), ("reward_theta", "Agent_θ")):
+        out.append(_ordering_claim(col, f"DL has the highest final mean reward of {agent} and NASh the lowest",
+                                   [cmp("DL", "CoSh", col), cmp("CoSh", "NASh", col)], RUNS,
+                                   "final-window mean reward over runs"))
+    early_n = max(1, smooth // 10)
+    comparisons = []
+    for f in ("CoSh", "NASh"):
+        train = picks[f].train
+        early = train[train["episode"] <= early_n].groupby("run")[["reward_y", "reward_theta"]].mean()
+        for col in ("reward_y", "reward_theta"):
+            late = v[f][col].reindex(early.index)
+            comparisons.append(Comparison(f"{f} {col} final < first {early_n} episodes", late.to_numpy(),
+                                          early[col].to_numpy(), "less", paired=True))
+    out.append(_ordering_claim("transfer_rewards_fall", "With transfer, the early mean rewards of Agent_y and Agent_θ "
+                               "are the highest and end lower than they started", comparisons, RUNS,
+                               "per run: final-window mean against the mean of the first episodes"))
+    return out
+
+
+def claims_markdown(claim_list: list[Claim]) -> list[str]:
+    """The claims as a table (verdict, N, statistic and CI, test), then the details of each."""
+    lines = ["| Claim | Verdict | N per group | Statistic [95 % CI] (paper) | Test |", "|---|---|---|---|---|"]
+    for c in claim_list:
+        n = "" if c.n is None else f"{c.n} {'runs' if c.unit == RUNS else 'episodes'}"
+        lines.append(f"| {c.text} | **{c.verdict}** | {n} | {c.ci or '—'} | {c.test or '—'} |")
+    lines += ["", "Details:", ""]
+    for c in claim_list:
+        extra = f" {c.needed_text}." if c.needed_text else ""
+        lines.append(f"- **{c.verdict}**: {c.text}. Ours: {c.ours}.{extra}")
+    counts: dict[str, int] = {}
+    for c in claim_list:
+        counts[c.status] = counts.get(c.status, 0) + 1
+    lines += ["", "Verdicts: " + ", ".join(f"{k} {v}" for k, v in counts.items()) + ".", ""]
+    return lines
+
+
+def claims_frame(claim_list: list[Claim]) -> pd.DataFrame:
+    """The claims as a table (claims.csv)."""
+    return pd.DataFrame([{"key": c.key, "claim": c.text, "status": c.status, "verdict": c.verdict, "n": c.n,
+                          "unit": c.unit, "statistic_ci": c.ci, "test": c.test, "needed": c.needed, "ours": c.ours}
+                         for c in claim_list])

@@ -1,0 +1,106 @@
+"""The paper's figures 2-5 from a sweep's configurations, each drawn when the sweep holds what it
+shows, and one learning curve of the configurations none of them shows."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from .. import thresholds as th
+from .configuration import FAMILY_ORDER, SOURCE_ORDER, Configuration, best_of, learned
+from .settings import Settings
+
+Q_COLORS = {"pessimistic": "tab:red", "zeros": "tab:blue", "optimistic": "tab:green"}
+SOURCE_COLORS = {"best": "tab:blue", "fast": "tab:orange", "slow": "tab:purple"}
+FAMILY_COLORS = {"DL": "tab:blue", "CoSh": "tab:orange", "NASh": "tab:green"}
+
+
+def _colors(found: list[Configuration], key: str, palette: dict[str, str]) -> dict[str, str]:
+    """A fixed colour per initialization (or source, or method) when each occurs once, so that
+    figures read alike; with repeats, the default palette tells the configurations apart."""
+    keys = [getattr(c, key) for c in found]
+    if len(set(keys)) < len(keys):
+        return {}
+    return {c.label: palette[k] for c, k in zip(found, keys) if k in palette}
+
+
+def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Settings) -> tuple[list[Path], set]:
+    """The paper's figures the sweep supports; returns them and the labels of the configurations drawn."""
+    from .. import figures
+
+    out, drawn, w = [], set(), settings.smooth
+    identical = "identical runs for every Q initialization"
+    ran = settings.experiment + ": " if settings.experiment else ""  # the figures name the experiment that ran
+
+    dl = learned(configs, "DL")
+    if dl:
+        name = "Decentralized learners (DL)"
+        note = identical if th.curves_identical([c.train for c in dl]) else None
+        out.append(figures.curves([(name, {c.label: c.train for c in dl})], ["t_dp", "pct_t_fs"],
+                                  out_dir / "fig2_dl.png", f"{ran}Figure 2: learning evolution of the decentralized learners",
+                                  w, _colors(dl, "q_init", Q_COLORS), notes={name: note}, band=settings.band))
+        drawn |= {c.label for c in dl}
+
+    panels, colors, notes, shown = [], {}, {}, []
+    for family, name in (("CoSh", "Control Sharing (CoSh)"), ("NASh", "Nearby Action Sharing (NASh)")):
+        found = learned(configs, family)
+        if found:
+            shown.append(family)
+            panels.append((name, {c.label: c.train for c in found}))
+            colors.update(_colors(found, "q_init", Q_COLORS))
+            if th.curves_identical([c.train for c in found]):
+                notes[name] = identical
+            drawn |= {c.label for c in found}
+    if panels:
+        out.append(figures.curves(panels, ["t_dp", "pct_t_fs"], out_dir / "fig3_transfer.png",
+                                  f"{ran}Figure 3: learning evolution of {' and '.join(shown)} (best source)", w, colors,
+                                  notes=notes, band=settings.band))
+
+    panels, colors = [], {}
+    for family in ("CoSh", "NASh"):
+        by_q: dict[str, list[Configuration]] = {}
+        for c in learned(configs, family, source=None):
+            by_q.setdefault(c.q_init, []).append(c)
+        for q, group in by_q.items():
+            sources = [c.source for c in group]
+            if len(set(sources)) < 2:
+                continue
+            group.sort(key=lambda c: SOURCE_ORDER.index(c.source) if c.source in SOURCE_ORDER else 9)
+            unique = len(set(sources)) == len(sources)
+            names = {c.label: f"{c.source} source" if unique else c.label for c in group}
+            panels.append((f"{family} {q}", {names[c.label]: c.train for c in group}))
+            if unique:
+                colors.update({names[c.label]: SOURCE_COLORS[c.source] for c in group if c.source in SOURCE_COLORS})
+            drawn |= {c.label for c in group}
+    if panels:
+        families = " and ".join(dict.fromkeys(p[0].split()[0] for p in panels))
+        out.append(figures.curves(panels, ["t_dp", "pct_t_fs"], out_dir / "fig4_sources.png",
+                                  f"{ran}Figure 4: {families} transferring from sources of different quality", w, colors,
+                                  band=settings.band))
+
+    picks = [c for c in (best_of(configs, f) for f in FAMILY_ORDER) if c is not None]
+    if len(picks) >= 2:  # a comparison of methods
+        hlines = {"fitness": [(t, f"threshold F = {t:g}") for t in settings.thresholds]}
+        out.append(figures.grid({c.label: c.train for c in picks}, ["reward_x", "reward_y", "reward_theta", "fitness"],
+                                out_dir / "fig5_best.png",
+                                f"{ran}Figure 5: the best setting of each method (mean reward per agent, global fitness)",
+                                w, _colors(picks, "family", FAMILY_COLORS), hlines, band=settings.band))
+        drawn |= {c.label for c in picks}
+    return out, drawn
+
+
+def draw(configs: dict[str, Configuration], out_dir: Path, settings: Settings) -> dict[str, Path]:
+    """The paper's figures, plus one learning curve of everything when some configuration is in none."""
+    from ..figures import learning_curve
+
+    paths, drawn = draw_figures(configs, out_dir, settings)
+    written = {path.stem: path for path in paths}
+    rest = [c.train.assign(method=c.label) for c in configs.values() if len(c.train) and c.label not in drawn]
+    if rest:
+        # Configurations none of the paper's figures shows (other learners, simulators), and only those:
+        # a figure of every curve of a 17-job sweep cannot be read.
+        title = f"{settings.experiment or out_dir.name}: configurations outside figures 2-5"
+        learning_curve(pd.concat(rest), out_dir / "learning_curve.png", title=title, window=settings.smooth,
+                       band=settings.band)
+        written["learning_curve"] = out_dir / "learning_curve.png"
+    return written

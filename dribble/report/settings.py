@@ -1,0 +1,38 @@
+"""What the report reads from a sweep's config."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+@dataclass
+class Settings:
+    """What the report reads from the sweep's config (``fitness`` and ``evaluate.window``)."""
+
+    smooth: int = 50
+    thresholds: tuple[float, ...] = (0.12, 0.20)
+    window: tuple[int, int] = (70, 100)
+    band: str = "ci"  # the figures' band: the 95 % bootstrap CI of the mean over runs ("ci") or one SD ("sd")
+    experiment: str = ""  # the experiment that ran, named in the figures' titles
+
+    @classmethod
+    def from_config(cls, cfg) -> "Settings":
+        d = cls()
+        fit, ev, rep = cfg.get("fitness") or {}, cfg.get("evaluate") or {}, cfg.get("report") or {}
+        return cls(smooth=int(fit.get("smooth", d.smooth)),
+                   thresholds=tuple(float(t) for t in fit.get("thresholds", d.thresholds)),
+                   window=tuple(int(w) for w in ev.get("window", d.window)),
+                   band=str(rep.get("band", d.band)), experiment=str(cfg.get("experiment_name") or ""))
+
+    @classmethod
+    def for_sweep(cls, sweep_dir: Path) -> "Settings":
+        """The settings of the sweep's ``multirun.yaml`` (Hydra's basic sweeper writes it), else of its first
+        job's config (other sweepers, e.g. Optuna's, write none), else the defaults."""
+        from omegaconf import OmegaConf
+
+        sweep_dir = Path(sweep_dir)
+        jobs = sorted((p for p in sweep_dir.glob("*/.hydra/config.yaml") if p.parent.parent.name.isdigit()),
+                      key=lambda p: int(p.parent.parent.name))
+        for path in [sweep_dir / "multirun.yaml", *jobs[:1]]:
+            if path.exists():
+                return cls.from_config(OmegaConf.load(path))
+        return cls()

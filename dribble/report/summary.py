@@ -1,0 +1,129 @@
+"""summary.md: training values, time to threshold and its ratios, and the claims checked."""
+from __future__ import annotations
+
+import pandas as pd
+
+from .. import stats as st
+from .. import thresholds as th
+from .configuration import FAMILY_ORDER, Configuration, best_of, identical_families
+from .formatting import _cell, _fmt, _num, _pct
+from .paper_claims import ASYMPTOTE_SLACK, RATIO_FACTOR, SPEEDUP_POINTS, claims_markdown
+from .settings import Settings
+
+STATISTICS_NOTE = (
+    "Every mean over runs rests on run-level values (each run's mean over its final window) and is given as "
+    "mean ± SE [95 % CI]: the percentile bootstrap over runs, {resamples} resamples, seed {seed}. With 5 runs "
+    "such an interval is narrow (it covers the true mean about 88 % of the time for normal data).")
+
+
+def invariance_markdown(configs: dict[str, Configuration]) -> list[str]:
+    families = identical_families(configs)
+    if not families:
+        return []
+    lines = ["## Q initialization", "",
+             f"The Q initializations give identical runs for {', '.join(families)} "
+             "(every t_DP, %t_FS and reward equal)."]
+    if all(c.profile == "original" for c in configs.values()):
+        lines.append("This is what the original profile implies: with discount 1 and bootstrapping at the terminal "
+                     "state, delta = r + Q(s', a') - Q(s, a) is unchanged under Q -> Q + c (every value shifted by "
+                     "the same c), and so are the greedy choices, so Qi = -5, 0, +5 cannot change a run. The paper "
+                     "profile "
+                     "(discount 0.995, no terminal bootstrap) breaks this invariance.")
+    return lines + [""]
+
+
+def summary_markdown(configs, table, training, claim_list, settings: Settings, direction: str,
+                     sweep_name: str) -> str:
+    lines = [f"# Summary of {sweep_name}", ""]
+    trained = [c for c in configs.values() if len(c.train)]
+    profiles = sorted({c.profile for c in configs.values()})
+    lines.append(f"{len(configs)} configurations, profile {', '.join(profiles)}"
+                 + (f"; {max(c.runs for c in trained)} runs of {max(c.episodes for c in trained)} episodes each"
+                    if trained else "") + ".")
+    lines.append("")
+    if len(training):
+        lines += ["## Training (each run's mean over its final window, episodes ceil(0.7 K)..K; over runs)", "",
+                  STATISTICS_NOTE.format(resamples=st.RESAMPLES, seed=st.SEED), "",
+                  "| Method | N runs | t_DP (s) | %t_FS | reward sum | F |", "|---|---|---|---|---|---|"]
+        for _, r in training.iterrows():
+            lines.append(f"| {r['method']} | {r['runs']} | {_cell(r, 't_dp', 2)} | {_cell(r, 'pct_t_fs', 2)} | "
+                         f"{_cell(r, 'reward_sum', 3)} | {_cell(r, 'fitness', 3)} |")
+        lines.append("")
+        sign = "<=" if direction in ("down", None) else ">="
+        first, last = training["f_first"].mean(), training["f_last"].mean()
+        if direction is None:
+            moves = ("cannot be seen to fall or rise in this sweep (fewer episodes than the smoothing window); "
+                     "it is taken to fall as learning proceeds (MODEL.md, Measures)")
+        else:
+            moves = (f"{'falls' if direction == 'down' else 'rises'} as learning proceeds in this sweep (smoothed F "
+                     f"averaged over methods: {first:.3f} at the first full {settings.smooth}-episode window, "
+                     f"{last:.3f} at the last episode)")
+        lines += ["## Time to threshold", "",
+                  f"F = 1/2 [(1 - t_DP/t_DP,max) + %t_FS/100] (eq. 1) {moves}, so a method reaches a threshold at "
+                  f"the first episode where its smoothed F (mean over runs, {settings.smooth}-episode trailing "
+                  f"moving average) is {sign} the threshold. The asymptote starts where the smoothed F stays within "
+                  "10 % of its range around its last value.", "",
+                  "| Method | F first | F last | lowest F | "
+                  + " | ".join(f"F {sign} {t:g}" for t in settings.thresholds)
+                  + " | asymptote |",
+                  "|---|---|---|---|" + "---|" * len(settings.thresholds) + "---|"]
+        for _, r in training.iterrows():
+            reach = " | ".join(_fmt(None if pd.isna(r[f"reach_{t:g}"]) else int(r[f"reach_{t:g}"]))
+                               for t in settings.thresholds)
+            lines.append(f"| {r['method']} | {r['f_first']:.3f} | {r['f_last']:.3f} | {r['f_lowest']:.3f} | {reach} | "
+                         f"{_fmt(None if pd.isna(r['asymptote']) else int(r['asymptote']))} |")
+        lines += ["", f"Per run: each run's own first episode with smoothed F {sign} the threshold (same window). "
+                  "A run that never reaches it within its episodes is counted as \"never\" (+inf): the median "
+                  "over runs and its percentile-bootstrap CI order it after every finite time, and are \"never\" "
+                  "when half the runs (or the resampled half) never reach it.", "",
+                  "| Method | N runs | " + " | ".join(f"F {sign} {t:g}: runs reaching, median [95 % CI]"
+                                                     for t in settings.thresholds) + " |",
+                  "|---|---|" + "---|" * len(settings.thresholds)]
+        for _, r in training.iterrows():
+            cells = []
+            for t in settings.thresholds:
+                med, lo, hi = (r[f"reach_{k}_{t:g}"] for k in ("median", "lo", "hi"))
+                cells.append(f"{r[f'reach_runs_{t:g}']}/{r['runs']}, {_num(med, 0)} [{_num(lo, 0)}, {_num(hi, 0)}]")
+            lines.append(f"| {r['method']} | {r['runs']} | " + " | ".join(cells) + " |")
+        lines.append("")
+        picks = {f: best_of(configs, f) for f in FAMILY_ORDER}
+        if picks["NASh"] and (picks["DL"] or picks["CoSh"]):
+            tr = training.set_index("method")
+            lines += ["Ratios of the mean curves' time to threshold (paper: NASh/DL 26.6 %, NASh/CoSh 39.5 %, at "
+                      "F = 0.12; the claims below use the per-run times):", ""]
+            for t in settings.thresholds:
+                e = {f: (None if c is None or pd.isna(tr.loc[c.label, f"reach_{t:g}"])
+                         else int(tr.loc[c.label, f"reach_{t:g}"])) for f, c in picks.items()}
+                lines.append(f"- F {sign} {t:g}: NASh/DL {_pct(th.ratio(e['NASh'], e['DL']))}, "
+                             f"NASh/CoSh {_pct(th.ratio(e['NASh'], e['CoSh']))} "
+                             f"({', '.join(f'{c.label} {_fmt(e[f])}' for f, c in picks.items() if c)})")
+            lines.append("")
+    lines += invariance_markdown(configs)
+    if len(table):
+        lines += ["## Table 2", "", "See `table2.md`: each row as the paper's was made (`table2_per_row.csv`; the "
+                  "claims below use it) and every row by the test protocol (test episodes "
+                  f"{settings.window[0]}..{settings.window[1]}, `table2.csv`).", ""]
+    if claim_list:
+        lines += ["## Claims of the paper (section 6)", "",
+                  "Each claim is a hypothesis with a declared statistic and test (also in `claims.csv`). "
+                  f"Orderings: one-sided permutation tests of Welch's t at alpha = {st.ALPHA:g} ({st.RESAMPLES} "
+                  "random relabellings, or all of them when fewer), every comparison of a claim significant in the "
+                  "paper's direction to reproduce it, one significant the other way (at alpha / m) to contradict it. "
+                  "Values and ratios: the percentile-bootstrap CI "
+                  f"({st.RESAMPLES} resamples, seed {st.SEED}) against the paper's value: outside the CI contradicts; "
+                  "inside, reproduces when the CI also lies within the declared tolerance (ratios and times within "
+                  f"a factor {RATIO_FACTOR:g}, t_DP reductions within {SPEEDUP_POINTS:g} points, the DL asymptote "
+                  f"within 1500 ± {ASYMPTOTE_SLACK} episodes), else the data do not decide it. *Undecided with N*: "
+                  "neither; the runs that would decide it are n per group = 2 (z_0.95 + z_0.8)^2 / d^2 (one-sided "
+                  "alpha 0.05, 80 % power, normal approximation) for the larger of the observed Cohen's d and the "
+                  "paper's (from Table 2's means and SDs, where the claim is about Table 2); for a value, the n at "
+                  "which the CI, shrinking as 1/sqrt(n), would exclude the paper's value or fit in the tolerance.", "",
+                  "Units. Claims about the method use every run (each run's final-window mean; N = runs). Claims "
+                  "the paper makes from Table 2 (NASh's shorter t_DP, D-RL against RL-FLC, the sources) use the "
+                  "episodes of each Table 2 row (the best run's test episodes in the window, or for a `learning` "
+                  "row its final training window), as the paper's SDs do: they speak about the one tested policy "
+                  "of each method, not about the method; \"NASh learns faster dribbling\" is the same ordering "
+                  "on all runs. Claims that fail by construction (the Q initializations in the original profile) "
+                  "are not tested.", ""]
+        lines += claims_markdown(claim_list)
+    return "\n".join(lines)
