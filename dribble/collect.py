@@ -184,9 +184,9 @@ def write_study(sweep_dir: Path, jobs: pd.DataFrame, swept: list[str], episodes:
             lines += [f"| test episodes {lo}..{hi} | t_DP (s) | %t_FS |", "|---|---|---|",
                       f"| best trial ({test['method'].iat[0]}) | {test['t_dp'].mean():.2f} ± {test['t_dp'].std():.2f} | "
                       f"{test['pct_t_fs'].mean():.2f} ± {test['pct_t_fs'].std():.2f} |"]
-            paper = reference.table2().set_index("method")
-            if test["method"].iat[0] in paper.index:
-                p = paper.loc[test["method"].iat[0]]
+            row = reference.row_index({k: str(test[k].iat[0]) for k in reference.IDENTITY if k in test})
+            if row is not None:  # the paper's row of what the trial ran, whatever its label
+                p = reference.table2().iloc[row]
                 lines.append(f"| Table 2 | {p['t_dp_s']:.2f} ± {p['t_dp_sd']:.2f} | "
                              f"{p['pct_t_fs']:.2f} ± {p['pct_t_fs_sd']:.2f} |")
             lines.append("")

@@ -245,6 +245,41 @@ def test_source_ordering_claim_checks_the_three_sources():
     assert next(c for c in claims if c.text.startswith("D-RL")).status == "not checked"
 
 
+def _table2_sweep(labels: dict[str, str]) -> pd.DataFrame:
+    """Test rows of RL-FLC, DL zeros (trained) and the three sources, each method under ``labels[method]``."""
+    spec = {"RL-FLC": (62, 14), "DL zeros": (58, 4), "Best source": (70, 7), "Slow source": (93, 0.5),
+            "Fast source": (41, 90)}
+    parts = []
+    for job, (method, (t, p)) in enumerate(spec.items()):
+        vary = (lambda r, e, t=t: t + e % 3), (lambda r, e, p=p: p + e % 2)
+        parts.append(rows(method, job, phase="test", runs=1, t_dp=vary[0], pct=vary[1]))
+        if method == "DL zeros":
+            parts.append(rows(method, job))
+    return pd.concat(parts).assign(method=lambda d: d["method"].map(lambda m: labels.get(m, m)))
+
+
+def test_claims_and_table2_find_the_papers_rows_by_identity_not_by_label(tmp_path):
+    # A label= override renames each row; the claims and Table 2 still know what each job ran.
+    renamed = {"RL-FLC": "baseline", "DL zeros": "mine", "Best source": "controller A", "Slow source": "careful",
+               "Fast source": "Slow source"}  # even the paper's name of another row
+    verdicts = {}
+    for labels in ({}, renamed):
+        configs = report.configurations(_table2_sweep(labels))
+        settings = report.Settings(window=(1, 10))
+        table = report.table2(configs, settings.window)
+        claims = report.claims(configs, table, report.training_table(configs, 50, (0.12,), "down"), settings, "down")
+        verdicts[bool(labels)] = {c.key: c.status for c in claims if c.key in ("drl_vs_rlflc", "sources_fast",
+                                                                               "sources_slow")}
+    assert verdicts[False] == verdicts[True] == {"drl_vs_rlflc": "reproduced", "sources_fast": "reproduced",
+                                                 "sources_slow": "reproduced"}
+    report.report(_table2_sweep(renamed), tmp_path, report.Settings(window=(1, 10)), figures=False)
+    assert list(pd.read_csv(tmp_path / "table2.csv")["method"]) == ["baseline", "mine", "controller A", "careful",
+                                                                     "Slow source"]
+    md = (tmp_path / "table2.md").read_text().splitlines()
+    assert "62.19 ± 3.30" in next(line for line in md if line.startswith("| baseline"))  # RL-FLC's row of the paper
+    assert "41.55 ± 0.44" in next(line for line in md if line.startswith("| Slow source"))  # the fast source's
+
+
 def test_threshold_claim_uses_each_methods_pick():
     fast, slow = (lambda r, e: 0 if e >= 3 else 100), (lambda r, e: 0 if e >= 9 else 100)
     # F = 0.5 (1 - t/100) with no faults: 0 while t_DP = 100, 0.5 once t_DP = 0.  Direction "up".

@@ -23,7 +23,6 @@ from pathlib import Path
 
 import pandas as pd
 
-from .. import reference
 from .configuration import (FAMILY_ORDER, PAPER_BEST, Q_ORDER, SOURCE_ORDER, Configuration, best_of,
                             configurations, identical_families, learned, swept_columns)
 from .paper_claims import (BY_CONSTRUCTION, CONTRADICTED, EPISODES, NOT_CHECKED, REPRODUCED, RUNS, UNDECIDED, Claim,
@@ -31,7 +30,8 @@ from .paper_claims import (BY_CONSTRUCTION, CONTRADICTED, EPISODES, NOT_CHECKED,
 from .paper_figures import draw, draw_figures
 from .settings import Settings
 from .summary import invariance_markdown, summary_markdown
-from .tables import fitness_direction, run_level, table2, table2_episodes, table2_markdown, training_table
+from .tables import (fitness_direction, paper_table, run_level, table2, table2_episodes, table2_markdown,
+                     training_table)
 
 # What ``from dribble.report import X`` gives: the entry point and the parts a caller composes.
 __all__ = ["BY_CONSTRUCTION", "CONTRADICTED", "EPISODES", "FAMILY_ORDER", "NOT_CHECKED", "PAPER_BEST", "Q_ORDER",
@@ -64,7 +64,7 @@ def report(episodes: pd.DataFrame, out_dir: Path, settings: Settings | None = No
     if len(table):
         atomic_write_text(out_dir / "table2.csv", uniform.to_csv(index=False, float_format="%.4f"))
         atomic_write_text(out_dir / "table2_per_row.csv", table.to_csv(index=False, float_format="%.4f"))
-        atomic_write_text(out_dir / "table2.md", table2_markdown(table, reference.table2(), settings.window, uniform))
+        atomic_write_text(out_dir / "table2.md", table2_markdown(table, paper_table(configs), settings.window, uniform))
         written.update(table2=out_dir / "table2.csv", table2_per_row=out_dir / "table2_per_row.csv",
                        table2_md=out_dir / "table2.md")
     elif any(len(c.test) for c in configs.values()):

@@ -1,17 +1,24 @@
 """The sweep's configurations: one per job, with its identity (learner, transfer, q_init, source,
 profile) and its rows, and the picks the paper's figures and claims compare (the best
-initialization of each method)."""
+initialization of each method).
+
+Everything here is keyed on a job's identity (the plugins' names, ``job.json``'s
+``method_identity``), never on its label: a ``label=`` override or a plugin's own label renames a
+row, it does not hide it from the figures and claims that compare it.
+"""
 from __future__ import annotations
 
-import pandas as pd
 from dataclasses import dataclass, field
 
+import pandas as pd
+
+from .. import reference
 from .. import thresholds as th
 
 Q_ORDER = ("pessimistic", "zeros", "optimistic")
 SOURCE_ORDER = ("best", "fast", "slow")
 FAMILY_ORDER = ("DL", "CoSh", "NASh")
-PAPER_BEST = {"DL": "zeros", "CoSh": "pessimistic", "NASh": "optimistic"}  # section 6, Figure 5
+PAPER_BEST = reference.BEST_INIT
 TRANSFER_FAMILY = {"none": "DL", "cosh": "CoSh", "nash": "NASh"}
 
 
@@ -28,6 +35,15 @@ class Configuration:
     train: pd.DataFrame = field(repr=False)
     test: pd.DataFrame = field(repr=False)
     table2_row: str = "test"  # evaluate.table2_row: how the per-row Table 2 computes this method's row
+
+    @property
+    def identity(self) -> dict[str, str]:
+        """The plugins that make the method (``reference.IDENTITY``): what the paper's rows are found by."""
+        return {k: getattr(self, k) for k in reference.IDENTITY}
+
+    def has(self, **identity: str) -> bool:
+        """Whether this configuration's identity has these values (``learner="rl_flc"``)."""
+        return all(getattr(self, k) == v for k, v in identity.items())
 
     @property
     def family(self) -> str:
@@ -87,6 +103,12 @@ def configurations(episodes: pd.DataFrame) -> dict[str, Configuration]:
                                        parts.get((row["job"], "train"), empty), parts.get((row["job"], "test"), empty),
                                        str(row.get("table2_row", "test")))
     return out
+
+
+def find(configs: dict[str, Configuration], among=None, **identity: str) -> Configuration | None:
+    """The first configuration in job order with this identity (``learner="source_only", source="fast"``),
+    of those whose labels are in ``among`` when given (the rows of Table 2)."""
+    return next((c for c in configs.values() if c.has(**identity) and (among is None or c.label in among)), None)
 
 
 def learned(configs: dict[str, Configuration], family: str, source: str | None = "best") -> list[Configuration]:

@@ -10,16 +10,19 @@ import pandas as pd
 from .. import reference
 from .. import stats as st
 from .. import thresholds as th
-from .configuration import FAMILY_ORDER, PAPER_BEST, Q_ORDER, SOURCE_ORDER, Configuration, best_of, learned
+from .configuration import FAMILY_ORDER, PAPER_BEST, Q_ORDER, SOURCE_ORDER, Configuration, best_of, find, learned
 from .formatting import _fmt, _interval, _num, _p
 from .settings import Settings
-from .tables import run_level, table2_episodes
+from .tables import paper_index, run_level, table2_episodes
 
 # Claim checks: how close counts as "reproduced" (declared here so that the summary can say it).
 RATIO_FACTOR = 1.5        # time-to-threshold ratios within a factor 1.5 of the paper's
-ASYMPTOTE_SLACK = 300     # DL's asymptote within 1500 +- 300 episodes ("about 1500")
+ASYMPTOTE_SLACK = 300     # DL's asymptote within the paper's 1500 +- 300 episodes ("about 1500")
 SPEEDUP_POINTS = 10.0     # a t_DP reduction within 10 percentage points of the paper's
 ASYMPTOTE_RESAMPLES = 2000  # resamples of whole mean curves (runs x episodes) for the asymptote's CI
+# The paper's rows D-RL is compared with (``reference.IDENTITY``): found by what a job ran, not by its label.
+RLFLC = {"learner": "rl_flc", "transfer": "none", "q_init": "zeros", "source": "best"}
+DL_ZEROS = {"learner": "decentralized", "transfer": "none", "q_init": PAPER_BEST["DL"], "source": "best"}
 IDENTICAL_RUNS = ("the three initializations give identical runs (see Q initialization): the claim cannot hold "
                   "in this profile")
 
@@ -137,13 +140,19 @@ def _value_claim(key: str, text: str, iv: st.Interval, paper: float, low: float,
     return Claim(text, status, ours or ci, key, iv.n, unit, ci, test, needed)
 
 
-def _paper_d(a: str, b: str, column: str) -> float | None:
-    ref = reference.table2().set_index("method")
-    if a not in ref.index or b not in ref.index:
+def _paper_row(c: Configuration) -> pd.Series | None:
+    """The paper's Table 2 row of the method ``c`` ran (by its identity)."""
+    i = paper_index(c)
+    return None if i is None else reference.table2().iloc[i]
+
+
+def _paper_d(a: Configuration, b: Configuration, column: str) -> float | None:
+    """Cohen's d of the paper's Table 2 rows of ``a`` and ``b`` (means and SDs), None without both rows."""
+    ra, rb = _paper_row(a), _paper_row(b)
+    if ra is None or rb is None:
         return None
-    col = "t_dp" if column == "t_dp" else "pct_t_fs"
-    return st.paper_d(ref.loc[a, f"{col}_s" if col == "t_dp" else col], ref.loc[a, f"{col}_sd"],
-                      ref.loc[b, f"{col}_s" if col == "t_dp" else col], ref.loc[b, f"{col}_sd"])
+    mean = "t_dp_s" if column == "t_dp" else "pct_t_fs"
+    return st.paper_d(ra[mean], ra[f"{column}_sd"], rb[mean], rb[f"{column}_sd"])
 
 
 def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.DataFrame, settings: Settings,
@@ -156,7 +165,7 @@ def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.
     runs = {c.label: run_level(c.train) for c in configs.values() if len(c.train)}
 
     # DL: asymptote after about 1500 episodes.
-    text = "DL reaches its asymptote after about 1500 episodes"
+    text = f"DL reaches its asymptote after about {paper['dl_asymptote']} episodes"
     dl = best_of(configs, "DL")
     if dl is not None and dl.episodes >= paper["dl_asymptote"] and dl.runs >= 2:
         curves = th.run_curves(dl.train, "fitness")
@@ -176,7 +185,7 @@ def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.
                                 f"{dl.label}: smoothed F settles (within 10 % of its range) from episode {_fmt(at)}",
                                 how=f"bootstrap CI over runs ({ASYMPTOTE_RESAMPLES} resamples of the mean curve)"))
     else:
-        out.append(Claim(text, NOT_CHECKED, "needs DL runs of at least 1500 episodes", "dl_asymptote"))
+        out.append(Claim(text, NOT_CHECKED, f"needs DL runs of at least {paper['dl_asymptote']} episodes", "dl_asymptote"))
 
     # Initializations: DL zeros best; pessimistic -> control, optimistic -> speed; CoSh pess., NASh opt.
     for family, text in (("DL", "DL: zeros is the best of the three initializations"),
@@ -212,8 +221,9 @@ def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.
                                  p0 / RATIO_FACTOR, p0 * RATIO_FACTOR, RUNS,
                                  "ratio of median times (%)", 1, f"per run: {reached(t)}", scale=100.0))
     else:
-        out.append(Claim("NASh reaches the fitness threshold in 331 episodes, 26.6 % of DL's and 39.5 % of CoSh's",
-                         NOT_CHECKED, "needs trained DL, CoSh and NASh runs", "nash_over_dl"))
+        out.append(Claim(f"NASh reaches the fitness threshold in {paper['nash_episodes']} episodes, "
+                         f"{100 * paper['nash_over_dl']:.1f} % of DL's and {100 * paper['nash_over_cosh']:.1f} % of "
+                         "CoSh's", NOT_CHECKED, "needs trained DL, CoSh and NASh runs", "nash_over_dl"))
 
     # Table 2: NASh's t_DP against DL's and CoSh's: the test episodes of each best run.
     labels = {f: (c.label if c is not None else None) for f, c in picks.items()}
@@ -221,8 +231,8 @@ def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.
     for other, key in (("DL", "nash_shorter_than_dl"), ("CoSh", "nash_shorter_than_cosh")):
         text = f"NASh's t_DP (Table 2) is {paper[key]:g} % shorter than {other}'s"
         if labels["NASh"] in tested and labels[other] in tested:
-            a = table2_episodes(configs[labels["NASh"]], settings.window)["t_dp"].to_numpy()
-            b = table2_episodes(configs[labels[other]], settings.window)["t_dp"].to_numpy()
+            a = table2_episodes(picks["NASh"], settings.window)["t_dp"].to_numpy()
+            b = table2_episodes(picks[other], settings.window)["t_dp"].to_numpy()
             r = st.ratio(a, b)
             iv = st.Interval(1 - r.estimate, 1 - r.hi, 1 - r.lo, r.n)
             p0 = paper[key] / 100
@@ -244,21 +254,26 @@ def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.
         out.append(Claim(text, NOT_CHECKED, "needs DL, CoSh and NASh runs", "nash_fastest"))
 
     # D-RL against RL-FLC (Table 2 rows: the best runs' test episodes).
-    text = "D-RL is faster and commits fewer faults than RL-FLC (paper: 9 % faster, 10.5 points fewer)"
-    if labels["DL"] in tested and "RL-FLC" in tested:
-        d = table2_episodes(configs[labels["DL"]], settings.window)
-        f = table2_episodes(configs["RL-FLC"], settings.window)
+    # The paper's numbers: its text's speed-up, and the difference of the two rows of Table 2 in %t_FS.
+    ref = reference.table2()
+    fewer = ref["pct_t_fs"].iat[reference.row_index(RLFLC)] - ref["pct_t_fs"].iat[reference.row_index(DL_ZEROS)]
+    text = (f"D-RL is faster and commits fewer faults than RL-FLC (paper: {paper['drl_faster_than_rlflc']:g} % faster, "
+            f"{fewer:.1f} points fewer)")
+    rlflc = find(configs, tested, learner=RLFLC["learner"])
+    if labels["DL"] in tested and rlflc is not None:
+        d = table2_episodes(picks["DL"], settings.window)
+        f = table2_episodes(rlflc, settings.window)
         out.append(_ordering_claim("drl_vs_rlflc", text, [
-            Comparison(f"{labels['DL']} < RL-FLC: {col}", d[col].to_numpy(), f[col].to_numpy(), "less",
-                       _paper_d(labels["DL"], "RL-FLC", col)) for col in ("t_dp", "pct_t_fs")],
+            Comparison(f"{labels['DL']} < {rlflc.label}: {col}", d[col].to_numpy(), f[col].to_numpy(), "less",
+                       _paper_d(picks["DL"], rlflc, col)) for col in ("t_dp", "pct_t_fs")],
             EPISODES, t2_unit_note))
     else:
         out.append(Claim(text, NOT_CHECKED, "needs Table 2 rows of DL zeros and RL-FLC", "drl_vs_rlflc"))
 
     # Sources (fixed controllers: their test episodes are samples of the controller itself).
-    src = {s: f"{s.capitalize()} source" for s in SOURCE_ORDER}
-    if all(v in tested for v in src.values()):
-        ep = {s: table2_episodes(configs[v], settings.window) for s, v in src.items()}
+    src = {s: find(configs, tested, learner="source_only", source=s) for s in SOURCE_ORDER}
+    if all(src.values()):
+        ep = {s: table2_episodes(c, settings.window) for s, c in src.items()}
 
         def cmp(s, o, col, alt):
             return Comparison(f"{s} {'<' if alt == 'less' else '>'} {o}: {col}", ep[s][col].to_numpy(),

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import pandas as pd
 
+from .. import reference
 from .. import stats as st
 from .. import thresholds as th
 from .configuration import FAMILY_ORDER, Configuration, best_of, identical_families
@@ -89,8 +90,10 @@ def summary_markdown(configs, table, training, claim_list, settings: Settings, d
         picks = {f: best_of(configs, f) for f in FAMILY_ORDER}
         if picks["NASh"] and (picks["DL"] or picks["CoSh"]):
             tr = training.set_index("method")
-            lines += ["Ratios of the mean curves' time to threshold (paper: NASh/DL 26.6 %, NASh/CoSh 39.5 %, at "
-                      "F = 0.12; the claims below use the per-run times):", ""]
+            paper = reference.CLAIMS
+            lines += [f"Ratios of the mean curves' time to threshold (paper: NASh/DL {_pct(paper['nash_over_dl'])}, "
+                      f"NASh/CoSh {_pct(paper['nash_over_cosh'])}, at F = {paper['threshold']:g}; the claims below use "
+                      "the per-run times):", ""]
             for t in settings.thresholds:
                 e = {f: (None if c is None or pd.isna(tr.loc[c.label, f"reach_{t:g}"])
                          else int(tr.loc[c.label, f"reach_{t:g}"])) for f, c in picks.items()}
@@ -113,7 +116,7 @@ def summary_markdown(configs, table, training, claim_list, settings: Settings, d
                   f"({st.RESAMPLES} resamples, seed {st.SEED}) against the paper's value: outside the CI contradicts; "
                   "inside, reproduces when the CI also lies within the declared tolerance (ratios and times within "
                   f"a factor {RATIO_FACTOR:g}, t_DP reductions within {SPEEDUP_POINTS:g} points, the DL asymptote "
-                  f"within 1500 ± {ASYMPTOTE_SLACK} episodes), else the data do not decide it. *Undecided with N*: "
+                  f"within {reference.CLAIMS['dl_asymptote']} ± {ASYMPTOTE_SLACK} episodes), else the data do not decide it. *Undecided with N*: "
                   "neither; the runs that would decide it are n per group = 2 (z_0.95 + z_0.8)^2 / d^2 (one-sided "
                   "alpha 0.05, 80 % power, normal approximation) for the larger of the observed Cohen's d and the "
                   "paper's (from Table 2's means and SDs, where the claim is about Table 2); for a value, the n at "

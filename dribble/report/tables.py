@@ -11,8 +11,20 @@ from .. import stats as st
 from .. import thresholds as th
 from .configuration import Configuration
 
-TABLE2_ORDER = ("RL-FLC", "DL zeros", "NASh optimistic", "CoSh pessimistic", "Best source", "Slow source",
-                "Fast source")
+
+
+def paper_index(c: Configuration) -> int | None:
+    """The position of this configuration's row in the paper's Table 2, found by its identity."""
+    return reference.row_index(c.identity)
+
+
+def paper_table(configs: dict[str, Configuration]) -> pd.DataFrame:
+    """The paper's Table 2 row of each configuration that has one, under the configuration's label:
+    what :func:`table2_markdown` puts beside ours, whatever the label says."""
+    paper = reference.table2()
+    rows = [paper.iloc[i].to_dict() | {"method": c.label}
+            for c in configs.values() if (i := paper_index(c)) is not None]
+    return pd.DataFrame(rows, columns=list(reference.TABLE2_COLUMNS))
 
 
 def _test_row(c: Configuration, window: tuple[int, int]) -> dict | None:
@@ -48,23 +60,25 @@ def table2(configs: dict[str, Configuration], window: tuple[int, int], per_row: 
     window[0]..window[1] (inclusive) of its best run. ``per_row``: each row as its method declares
     (``evaluate.table2_row``): the test protocol, or the learning run's final window (:func:`_learning_row`).
     """
-    rows = []
+    rows, rank = [], []
     for c in configs.values():
         if not len(c.test):
             continue
         row = _learning_row(c) if per_row and c.table2_row == "learning" else _test_row(c, window)
         if row is not None:
             rows.append(row)
+            index = paper_index(c)
+            rank.append(len(reference.table2()) if index is None else index)  # the paper's rows first, in its order
     df = pd.DataFrame(rows, columns=[*reference.TABLE2_COLUMNS, "protocol"])
-    rank = {m: i for i, m in enumerate(TABLE2_ORDER)}
-    order = sorted(range(len(df)), key=lambda i: (rank.get(df["method"].iat[i], len(rank)), i))
+    order = sorted(range(len(df)), key=lambda i: (rank[i], i))
     return df.iloc[order].reset_index(drop=True)
 
 
 def table2_markdown(ours: pd.DataFrame, paper: pd.DataFrame, window: tuple[int, int],
                     uniform: pd.DataFrame | None = None) -> str:
     """Ours beside the paper's, with the difference (ours - paper): the per-row table ``ours`` and,
-    when given, the uniform one."""
+    when given, the uniform one. ``paper`` holds the paper's row of each of ours under our method
+    name (:func:`paper_table`)."""
     lines = [f"# Table 2: performance indices of each best run", ""]
     if uniform is None:
         return "\n".join(lines + _table2_lines(ours, paper)) + "\n"
