@@ -40,8 +40,11 @@ class ConfigError(ValueError):
         super().__init__(printable(f"{key}={value!r}: expected {expected}"))
 
 
-def field(default: Any = dataclasses.MISSING, *, check: Check | None = None, doc: str = "", factory: Any = None):
-    meta = {"check": check, "doc": doc}
+def field(default: Any = dataclasses.MISSING, *, check: Check | None = None, doc: str = "", factory: Any = None,
+          when: str | None = None):
+    """A config field with its domain ``check``; ``when`` names a boolean sibling field: the check
+    applies only while it is true (the test protocol's values, when it runs)."""
+    meta = {"check": check, "doc": doc, "when": when}
     if factory is not None:
         return dataclasses.field(default_factory=factory, metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
@@ -124,6 +127,8 @@ def validate(obj: Any, prefix: str) -> None:
         value = getattr(obj, f.name)
         key = f"{prefix}.{f.name}" if prefix else f.name
         check = f.metadata.get("check") or _type_check(hints.get(f.name))
+        if f.metadata.get("when") and not getattr(obj, f.metadata["when"]):
+            check = None
         if check is not None:
             expected = check(value)
             if expected is not None:
@@ -133,6 +138,26 @@ def validate(obj: Any, prefix: str) -> None:
     extra = getattr(obj, "check", None)
     if callable(extra):
         extra(prefix)
+
+
+def check_declared(cls: type, value: Callable[[str], Any], prefix: str = "") -> None:
+    """Hold the values of a composed config to the ``check`` each field of the dataclass ``cls``
+    declares (nested dataclasses in turn), as :func:`validate` holds a plugin's config instance.
+    ``value(dotted_key)`` reads a value (resolving interpolations); only declared checks apply, as
+    Hydra's schema already fixed the types. Raises :class:`ConfigError` on the first bad value."""
+    hints = _hints(cls)
+    for f in dataclasses.fields(cls):
+        key = f"{prefix}.{f.name}" if prefix else f.name
+        if dataclasses.is_dataclass(hints.get(f.name)):
+            check_declared(hints[f.name], value, key)
+            continue
+        check, when = f.metadata.get("check"), f.metadata.get("when")
+        if check is None or (when and not value(f"{prefix}.{when}" if prefix else when)):
+            continue
+        v = value(key)
+        expected = check(v)
+        if expected is not None:
+            raise ConfigError(key, v, expected)
 
 
 def refuse_reserved_keys(node: Any, prefix: str, expected: str) -> None:

@@ -35,7 +35,6 @@ from .runner import Plugins, Progress, build, choose_engine, engine_line, plugin
 
 log = logging.getLogger("dribble")
 PLUGIN_KINDS = ("simulator", "learner", "q_init", "transfer", "source")
-TABLE2_ROWS = ("test", "learning")  # evaluate.table2_row: how a method's per-row Table 2 row is computed
 OBJECTIVES = ("table2_row", "fitness")  # objective.name: what a job returns to a sweeper
 
 
@@ -117,21 +116,16 @@ def given_policy_digest(cfg: DictConfig) -> str | None:
         return None  # Job refuses a file it cannot read, naming evaluate.policy
 
 
-MAX_SEED = 2**63 - 1  # the seed column of every table is int64
-
-
 def check_top_level(cfg: DictConfig) -> None:
     """The job's own values (everything but the plugins), checked before any plugin is built.
 
     Hydra's schema (``dribble.schema``) already fixed the types; this refuses keys added with ``+``
-    that nothing reads (typos), missing plugin groups and values outside their domain, each as one
-    :class:`ConfigError` line.
+    that nothing reads (typos), missing plugin groups and values outside the domains the schema's
+    fields declare, each as one :class:`ConfigError` line naming the key, the value and what was expected.
     """
     from . import registry
-    from .config import (finite, length, lookup, nonneg, nonneg_int, one_of, positive, positive_int, summarize,
-                         unknown_key)
-    from .runner import ENGINES
-    from .schema import DribbleConfig
+    from .config import check_declared, lookup, summarize, unknown_key
+    from .schema import DribbleConfig, EvaluateConfig
 
     for key in cfg:
         expected = unknown_key(DribbleConfig, str(key))
@@ -149,32 +143,11 @@ def check_top_level(cfg: DictConfig) -> None:
             raise ConfigError(key, lookup(OmegaConf.to_container(cfg), key),
                               f"an interpolation that resolves ({summarize(e)})") from e
 
-    def finite_list(v):
-        return None if isinstance(v, list) and all(finite(x) is None for x in v) else "a list of finite numbers"
-
-    def window(v):
-        episodes = value("evaluate.episodes")
-        return length(2, positive_int)(v) or (
-            None if v[0] <= v[1] <= episodes else f"[first, last] with 1 <= first <= last <= {episodes}")
-
-    def seed(v):
-        return nonneg_int(v) or (None if v <= MAX_SEED else f"an integer <= 2**63 - 1 = {MAX_SEED}")
-
-    def test_simulator(v):
-        known = registry.names("simulator")
-        return None if v is None or v in known else f"null or a registered simulator (one of {', '.join(known)})"
-
-    checks = [("runs", positive_int), ("chunk", positive_int), ("seed", seed), ("engine", one_of(*ENGINES)),
-              ("fitness.t_dp_max", positive), ("fitness.smooth", positive_int), ("fitness.thresholds", finite_list),
-              ("evaluate.table2_row", one_of(*TABLE2_ROWS)), ("report.band", one_of("ci", "sd"))]
-    if value("evaluate.enabled"):
-        checks += [("evaluate.episodes", positive_int), ("evaluate.noise", nonneg), ("evaluate.beta_kappa", nonneg),
-                   ("evaluate.window", window), ("evaluate.simulator", test_simulator)]
-    for key, check in checks:
-        v = value(key)
-        expected = check(v)
+    check_declared(DribbleConfig, value)
+    if value("evaluate.enabled"):  # the one check across fields: the window lies within the test episodes
+        expected = EvaluateConfig.check_window(value("evaluate.window"), value("evaluate.episodes"))
         if expected is not None:
-            raise ConfigError(key, v, expected)
+            raise ConfigError("evaluate.window", value("evaluate.window"), expected)
 
 
 def physical_memory() -> int:

@@ -22,10 +22,10 @@ from .interfaces import AGENTS, TERMINATIONS, Learner, QInit, Simulator, Source,
 from . import protocol
 from .protocol import BAD_AGENT, FAULTS, N_STATS, R_TH, R_X, R_Y, STEPS, TERM
 from .schedules import epsilon
+from .schema import ENGINES
 from .seeding import run_streams
 
 log = logging.getLogger("dribble")
-ENGINES = ("auto", "fast", "reference")
 
 
 class NumericalError(RuntimeError):

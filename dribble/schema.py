@@ -1,51 +1,91 @@
-"""The top-level config schema: typos and wrong types fail when Hydra composes the config."""
+"""The top-level config: the one place its defaults and value domains are declared.
+
+Hydra composes ``conf/config.yaml`` onto :class:`DribbleConfig`, so typos and wrong types fail at
+composition; each field's ``check`` (``dribble.config.field``, as in the plugins' configs) is the
+domain :func:`dribble.job.check_top_level` holds the composed values to before a job starts. The
+report's settings (``dribble.report.Settings``) take their defaults from here too.
+"""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, List, Optional
 
 from hydra.core.config_store import ConfigStore
 
+from .config import field, finite, length, nonneg, nonneg_int, one_of, positive, positive_int
+
+ENGINES = ("auto", "fast", "reference")
+TABLE2_ROWS = ("test", "learning")  # evaluate.table2_row: how a method's per-row Table 2 row is computed
+BANDS = ("ci", "sd")  # report.band
+MAX_SEED = 2**63 - 1  # the seed column of every table is int64
+
+
+def _seed(v: Any) -> str | None:
+    return nonneg_int(v) or (None if v <= MAX_SEED else f"an integer <= 2**63 - 1 = {MAX_SEED}")
+
+
+def _finite_list(v: Any) -> str | None:
+    return None if isinstance(v, list) and all(finite(x) is None for x in v) else "a list of finite numbers"
+
+
+def _test_simulator(v: Any) -> str | None:
+    from . import registry
+
+    known = registry.names("simulator")
+    return None if v is None or v in known else f"null or a registered simulator (one of {', '.join(known)})"
+
 
 @dataclass
 class EvaluateConfig:
-    """The paper's test protocol (MODEL.md, Measures) for the best run of a job."""
+    """The paper's test protocol (MODEL.md, Measures) for the best run of a job. Its fields are
+    checked when it is ``enabled`` (``when="enabled"``), except ``table2_row``, which the report reads."""
 
     enabled: bool = False
-    episodes: int = 100
-    noise: float = 0.15
-    beta_kappa: float = 23.965858  # beta still decays with E = 8 over the test episodes
+    episodes: int = field(100, check=positive_int, when="enabled")
+    noise: float = field(0.15, check=nonneg, when="enabled")
+    beta_kappa: float = field(23.965858, check=nonneg, when="enabled")  # beta decays with E = 8 over the test episodes
     beta_offset: int = 1
-    window: List[int] = field(default_factory=lambda: [70, 100])  # Table 2: mean and SD over these episodes
-    simulator: Optional[str] = None  # test on another registered simulator (the job's shared task values), e.g. physics
+    # Table 2: mean and SD over these test episodes (1 <= first <= last <= episodes: check_window)
+    window: List[int] = field(check=length(2, positive_int), when="enabled", factory=lambda: [70, 100])
+    # test on another registered simulator (the job's shared task values), e.g. physics: policies learned on kinematic
+    simulator: Optional[str] = field(None, check=_test_simulator, when="enabled")
     # How this method's row of the per-row Table 2 is computed, as the authors made it: test (the test
     # protocol above) or learning (the best run's mean over its final training window, each SD the
-    # mean over runs of each run's SD there: the committed file of Table 2's CoSh row).
-    table2_row: str = "test"
-    # a policy file (a job's policies/run_R.npz, or one written by dribble-import) tested instead of
-    # training: the job trains nothing and runs the test protocol on it, as run 0; it must fit the learner
+    # mean over runs of each run's SD there: the committed file of Table 2's CoSh row); table2.md shows both.
+    table2_row: str = field("test", check=one_of(*TABLE2_ROWS))
+    # a policy file (a job's policies/run_R.npz, or one written by dribble-import from the authors' .mat
+    # tables) tested instead of training: the job trains nothing and runs the test protocol on it, as
+    # run 0; it must be of the job's learner and layout
     policy: Optional[str] = None
+
+    @staticmethod
+    def check_window(window: list[int], episodes: int) -> str | None:
+        """What ``window`` must be for ``episodes`` test episodes (None: it is)."""
+        return None if window[0] <= window[1] <= episodes else f"[first, last] with 1 <= first <= last <= {episodes}"
 
 
 @dataclass
 class FitnessConfig:
-    t_dp_max: float = 100.0  # t_DP,max of eq. (1), seconds
-    thresholds: List[float] = field(default_factory=lambda: [0.12, 0.20, 0.40])  # the paper's and the calibrated one
-    smooth: int = 50  # moving-average window (episodes) before the threshold test
+    t_dp_max: float = field(100.0, check=positive)  # t_DP,max of the paper's eq. (1), seconds
+    # the paper's; MODEL.md's calibrated one; ours (README, Results)
+    thresholds: List[float] = field(check=_finite_list, factory=lambda: [0.12, 0.20, 0.40])
+    smooth: int = field(50, check=positive_int)  # moving-average window (episodes) before the threshold test
 
 
 @dataclass
 class ReportConfig:
     """How a sweep's report draws its figures."""
 
-    band: str = "ci"  # ci: the 95 % bootstrap CI of the mean over runs | sd: one SD over runs
+    # the figures' band: ci (95 % bootstrap CI of the mean over runs) or sd (one SD over runs)
+    band: str = field("ci", check=one_of(*BANDS))
 
 
 @dataclass
 class ObjectiveConfig:
-    """What a job returns to a sweeper such as Optuna's (lower is better); null: its record."""
+    """What a job returns to a sweeper such as Optuna's (``hydra/sweeper=optuna``); lower is better;
+    null: its record."""
 
-    name: Optional[str] = None  # null | table2_row (distance of the test row from `row`) | fitness (final F)
+    name: Optional[str] = None  # null | table2_row (distance of the test row from `row`) | fitness (final-window F)
     row: str = "Slow source"  # the Table 2 row of table2_row
 
 
@@ -56,21 +96,23 @@ class DribbleConfig:
     q_init: Any = None
     transfer: Any = None
     source: Any = None
-    seed: int = 0
-    runs: int = 5
-    engine: str = "auto"  # auto | fast | reference
-    chunk: int = 100  # episodes per compiled call (progress is reported between chunks)
-    label: Optional[str] = None  # method name in tables and figures; derived from the plugins when null
+    seed: int = field(0, check=_seed)  # runs r = 0..runs-1 draw from SeedSequence([seed, r])
+    runs: int = field(5, check=positive_int)  # runs per configuration (the profile sets the paper's 5 or 10)
+    # auto: compiled when every plugin has a kernel; fast; reference
+    engine: str = field("auto", check=one_of(*ENGINES))
+    chunk: int = field(100, check=positive_int)  # episodes per compiled call; progress is reported between chunks
+    label: Optional[str] = None  # method name in tables and figures; null derives it ("DL zeros", "NASh optimistic")
     profile_name: str = "original"
     experiment_name: str = "default"
-    store: Optional[str] = None  # trained runs shared between jobs and commands; null: none
-    resume: bool = True  # skip jobs whose results are complete
+    # trained runs, reused by later jobs and commands (null: off)
+    store: Optional[str] = "${hydra:runtime.cwd}/outputs/store"
+    resume: bool = True  # skip jobs (and stored runs) that are complete
     figures: bool = True
-    evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)
-    fitness: FitnessConfig = field(default_factory=FitnessConfig)
-    report: ReportConfig = field(default_factory=ReportConfig)
+    evaluate: EvaluateConfig = field(factory=EvaluateConfig)
+    fitness: FitnessConfig = field(factory=FitnessConfig)
+    report: ReportConfig = field(factory=ReportConfig)
     logger: Any = None  # the logger group: csv (default) | tensorboard | mlflow (dribble.loggers)
-    objective: ObjectiveConfig = field(default_factory=ObjectiveConfig)
+    objective: ObjectiveConfig = field(factory=ObjectiveConfig)
 
 
 def store_schema() -> None:

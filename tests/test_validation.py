@@ -7,6 +7,7 @@ ones check the same messages without paying for a process each.
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import subprocess
@@ -155,6 +156,13 @@ def test_a_node_must_name_a_registered_plugin():
     ("fitness.t_dp_max=0", "fitness.t_dp_max=0.0: expected a finite number > 0"),
     ("evaluate.enabled=true evaluate.window=[50,120]", "evaluate.window=[50, 120]: expected [first, last] with"),
     ("evaluate.enabled=true evaluate.noise=-1", "evaluate.noise=-1.0: expected a finite number >= 0"),
+    ("evaluate.enabled=true evaluate.window=[0,100]", "evaluate.window=[0, 100]: expected a list of 2 values"),
+    ("evaluate.enabled=true evaluate.simulator=nosuch", "evaluate.simulator='nosuch': expected null or a registered"),
+    ("evaluate.table2_row=best", "evaluate.table2_row='best': expected one of test, learning"),
+    ("report.band=iqr", "report.band='iqr': expected one of ci, sd"),
+    ("fitness.smooth=0", "fitness.smooth=0: expected an integer > 0"),
+    ("fitness.thresholds=[0.1,nan]", "fitness.thresholds=[0.1, nan]: expected a list of finite numbers"),
+    ("seed=9223372036854775808", "seed=9223372036854775808: expected an integer <= 2**63 - 1"),
     ("learner.alpha=${oc.env:DRIBBLE_TEST_UNSET_VARIABLE}",
      "learner.alpha='${oc.env:DRIBBLE_TEST_UNSET_VARIABLE}': expected an interpolation that resolves"),
     ("runs=${oc.env:DRIBBLE_TEST_UNSET_VARIABLE}",
@@ -184,6 +192,21 @@ def test_compose_errors_read_as_one_line(compose_config, override, message):
     line = error_line(info.value, [override])
     assert line.startswith(message), line
     assert "\n" not in line
+
+
+def test_the_test_protocols_values_are_checked_only_when_it_runs(compose_config):
+    # evaluate's fields declare when="enabled": a job that runs no test protocol does not read them
+    check_top_level(compose_config(*QUICK, "evaluate.noise=-1", "evaluate.episodes=10"))
+    with pytest.raises(ConfigError, match=r"^evaluate.episodes=0: expected an integer > 0"):
+        check_top_level(compose_config(*QUICK, "evaluate.enabled=true", "evaluate.episodes=0"))
+
+
+def test_the_reports_defaults_are_the_configs(compose_config):
+    from dribble.report import Settings
+
+    composed = Settings.from_config(compose_config())  # one place for the defaults: dribble.schema
+    assert dataclasses.replace(composed, experiment="") == Settings()
+    assert Settings().thresholds == (0.12, 0.20, 0.40)
 
 
 def test_a_missing_plugin_group_is_refused(compose_config):

@@ -17,41 +17,9 @@ defaults:
   - method: null
   - experiment: null
 
-seed: 0                 # runs r = 0..runs-1 draw from SeedSequence([seed, r])
-runs: 5                 # runs per configuration (the profile sets the paper's 5 or 10)
-engine: auto            # auto: compiled when every plugin has a kernel; fast; reference
-chunk: 100              # episodes per compiled call; progress is reported between chunks
-label: null             # method name in tables and figures; null derives it ("DL zeros", "NASh optimistic")
-experiment_name: default
-store: ${hydra:runtime.cwd}/outputs/store   # trained runs, reused by later jobs (null: off)
-resume: true            # skip jobs (and stored runs) that are complete
-figures: true
-
-evaluate:               # the paper's test protocol for the best run (Table 2)
-  enabled: false
-  episodes: 100
-  noise: 0.15
-  beta_kappa: 23.965858 # beta decays with E = 8 over the test episodes
-  beta_offset: 1
-  window: [70, 100]     # Table 2: mean and SD over these test episodes
-  simulator: null       # test on another simulator (e.g. physics: policies learned on kinematic)
-  table2_row: test      # this method's row of the per-row Table 2: test (this protocol) or learning (the best
-                        # run's final training window, as the paper's CoSh row was made); table2.md shows both
-  policy: null          # a policy file to test instead of training (a job's policies/run_R.npz, or one
-                        # written by dribble-import from the authors' .mat tables): no training, the
-                        # test protocol runs on it as run 0; it must be of the job's learner and layout
-
-report:
-  band: ci              # the figures' band: ci (95 % bootstrap CI of the mean over runs) or sd (one SD over runs)
-
-objective:              # what a job returns to a sweeper (hydra/sweeper=optuna); lower is better
-  name: null            # null | table2_row (distance of the test row from `row`) | fitness (final-window F)
-  row: Slow source      # the Table 2 row of table2_row
-
-fitness:
-  t_dp_max: 100.0       # t_DP,max of the paper's eq. (1), seconds
-  thresholds: [0.12, 0.20, 0.40]   # the paper's; MODEL.md's calibrated one; ours (README, Results)
-  smooth: 50
+# The top-level values (seed, runs, engine, chunk, label, store, resume, figures, evaluate, fitness,
+# report, objective), their defaults and their domains are declared once, in dribble/schema.py
+# (DribbleConfig); `dribble --cfg job` prints them composed.
 
 hydra:
   run:

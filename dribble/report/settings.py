@@ -1,17 +1,20 @@
-"""What the report reads from a sweep's config."""
+"""What the report reads from a sweep's config; its defaults are the config's (``dribble.schema``)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+
+from ..schema import EvaluateConfig, FitnessConfig, ReportConfig
+
 
 @dataclass
 class Settings:
-    """What the report reads from the sweep's config (``fitness`` and ``evaluate.window``)."""
+    """What the report reads from the sweep's config (``fitness``, ``evaluate.window``, ``report.band``)."""
 
-    smooth: int = 50
-    thresholds: tuple[float, ...] = (0.12, 0.20)
-    window: tuple[int, int] = (70, 100)
-    band: str = "ci"  # the figures' band: the 95 % bootstrap CI of the mean over runs ("ci") or one SD ("sd")
+    smooth: int = FitnessConfig.smooth
+    thresholds: tuple[float, ...] = field(default_factory=lambda: tuple(FitnessConfig().thresholds))
+    window: tuple[int, int] = field(default_factory=lambda: tuple(EvaluateConfig().window))
+    band: str = ReportConfig.band  # the figures' band: the 95 % bootstrap CI of the mean over runs or one SD
     experiment: str = ""  # the experiment that ran, named in the figures' titles
 
     @classmethod
