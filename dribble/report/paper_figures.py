@@ -56,7 +56,7 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
                                   f"{ran}Figure 3: learning evolution of {' and '.join(shown)} (best source)", w, colors,
                                   notes=notes, band=settings.band))
 
-    panels, colors = [], {}
+    panels, colors, shown = [], {}, []
     for family in ("CoSh", "NASh"):
         by_q: dict[str, list[Configuration]] = {}
         for c in learned(configs, family, source=None):
@@ -69,11 +69,12 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
             unique = len(set(sources)) == len(sources)
             names = {c.label: f"{c.source} source" if unique else c.label for c in group}
             panels.append((f"{family} {q}", {names[c.label]: c.train for c in group}))
+            shown.append(family)
             if unique:
                 colors.update({names[c.label]: SOURCE_COLORS[c.source] for c in group if c.source in SOURCE_COLORS})
             drawn |= {c.label for c in group}
     if panels:
-        families = " and ".join(dict.fromkeys(p[0].split()[0] for p in panels))
+        families = " and ".join(dict.fromkeys(shown))
         out.append(figures.curves(panels, ["t_dp", "pct_t_fs"], out_dir / "fig4_sources.png",
                                   f"{ran}Figure 4: {families} transferring from sources of different quality", w, colors,
                                   band=settings.band))
