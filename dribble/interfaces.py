@@ -136,6 +136,12 @@ class Learner(Plugin, ABC):
     @abstractmethod
     def end_episode(self, obs: np.ndarray, rewards: np.ndarray, terminated: bool) -> None: ...
 
+    @classmethod
+    def action_grids(cls, cfg: Any) -> list[np.ndarray] | None:
+        """The speeds (vx, vy, vtheta) this learner's agents choose among, from its config alone: what
+        tools acting with its actions use (``dribble.adapters``). None: its actions are no such grids."""
+        return None
+
     def trains(self) -> bool:
         """False for learners with nothing to learn (a source driving alone)."""
         return True

@@ -194,3 +194,28 @@ def test_each_agent_gets_its_own_reward_until_all_are_done(pettingzoo):
         np.testing.assert_array_equal(observations["theta"], obs)
         assert set(terminations.values()) == {terminated} and set(truncations.values()) == {truncated}
     assert terminated or truncated
+
+
+def test_the_action_grids_are_the_learners():
+    from dribble import registry
+    from dribble.config import ConfigError
+
+    registry.load_plugins()
+    for learner in ("decentralized", "centralized", "rl_flc"):  # each asked for its own grids
+        grids = action_grids({"vx": {"n": 5}}, learner=learner)
+        np.testing.assert_array_equal(grids[0], np.linspace(0.0, 100.0, 5))
+        assert [len(g) for g in grids] == [5, 17, 17]
+    with pytest.raises(ConfigError, match="learner='nosuch'|learner.name='nosuch'"):
+        action_grids(learner="nosuch")
+
+
+def test_a_learner_without_speed_grids_is_refused(monkeypatch):
+    from dribble import registry
+    from dribble.config import ConfigError
+
+    registry.load_plugins()
+    cls = registry.get("learner", "centralized").cls
+    monkeypatch.setattr(cls, "action_grids", classmethod(lambda c, cfg: None))  # as the base Learner says
+    with pytest.raises(ConfigError, match=r"^learner='centralized': expected a learner whose actions are speed grids"):
+        action_grids(learner="centralized")
+    assert len(action_grids()) == 3  # the decentralized learner still has its own

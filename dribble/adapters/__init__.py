@@ -33,16 +33,21 @@ def make_simulator(name: str = "kinematic", config: Mapping[str, Any] | None = N
     return entry.cls(cfg)
 
 
-def action_grids(actions: Mapping[str, Any] | None = None) -> list[np.ndarray]:
-    """The three speed grids (vx, vy, vtheta) of the learners' ``actions`` config (17 points each by default).
+def action_grids(actions: Mapping[str, Any] | None = None, learner: str = "decentralized") -> list[np.ndarray]:
+    """The three speed grids (vx, vy, vtheta) a registered learner's agents choose among, as its config
+    makes them (``Learner.action_grids``; 17 points each for the built-in learners by default).
 
-    ``actions`` overrides fields, as on the command line: ``{"vx": {"n": 21, "max": 150.0}}``.
+    ``actions`` overrides fields of the learner's ``actions`` config, as on the command line:
+    ``{"vx": {"n": 21, "max": 150.0}}``.
     """
+    from ..config import ConfigError
     from ..runner import plugin_config
 
-    entry, cfg = plugin_config("learner", {"name": "decentralized", "actions": dict(actions or {})})
-    a = cfg.actions
-    return [np.linspace(g.min, g.max, g.n) for g in (a.vx, a.vy, a.vtheta)]
+    entry, cfg = plugin_config("learner", {"name": learner, **({"actions": dict(actions)} if actions else {})})
+    grids = entry.cls.action_grids(cfg)
+    if grids is None:
+        raise ConfigError("learner", learner, "a learner whose actions are speed grids (Learner.action_grids)")
+    return grids
 
 
 # rho: a distance on the field (8 m to the target, 6 m wide), so never near 20 m; an observation past it

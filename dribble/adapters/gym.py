@@ -8,8 +8,8 @@
 
 - Observation: ``Box`` (rho mm in [0, 20000], gamma and phi deg in [-181.8, 181.8]), float64, as the
   learners observe it (rho clipped to the bound, which an episode does not reach).
-- Action (``action_mode``), all on the speed grids of the learners' ``actions`` config (17 x 17 x 17
-  in the original profile) or their ranges:
+- Action (``action_mode``), all on the speed grids of a learner's ``actions`` config (``learner``,
+  ``decentralized`` by default: 17 x 17 x 17 in the original profile) or their ranges:
 
   ``multidiscrete`` (default): ``MultiDiscrete([n_vx, n_vy, n_vtheta])``, one index per grid, the
   action set of the decentralized agents and of the centralized learner, so results compare with
@@ -45,12 +45,12 @@ class DribbleEnv(gymnasium.Env):
 
     def __init__(self, simulator: str = "kinematic", simulator_config: Mapping[str, Any] | None = None,
                  actions: Mapping[str, Any] | None = None, action_mode: str = "multidiscrete",
-                 render_mode: str | None = None):
+                 render_mode: str | None = None, learner: str = "decentralized"):
         check_mode(action_mode, ACTION_MODES)
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r}: expected None (use dribble-replay to draw an episode)")
         self.sim = make_simulator(simulator, simulator_config)
-        self.grids = action_grids(actions)
+        self.grids = action_grids(actions, learner)
         self.sizes = [len(g) for g in self.grids]
         self.low = np.array([g[0] for g in self.grids])
         self.high = np.array([g[-1] for g in self.grids])

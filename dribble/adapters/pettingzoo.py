@@ -38,12 +38,12 @@ class DribbleParallelEnv(ParallelEnv):
 
     def __init__(self, simulator: str = "kinematic", simulator_config: Mapping[str, Any] | None = None,
                  actions: Mapping[str, Any] | None = None, action_mode: str = "discrete",
-                 render_mode: str | None = None):
+                 render_mode: str | None = None, learner: str = "decentralized"):
         check_mode(action_mode, ACTION_MODES)
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r}: expected None (use dribble-replay to draw an episode)")
         self.sim = make_simulator(simulator, simulator_config)
-        self.grids = dict(zip(AGENTS, action_grids(actions)))
+        self.grids = dict(zip(AGENTS, action_grids(actions, learner)))
         self.possible_agents = list(AGENTS)
         self.agents: list[str] = []
         self.render_mode = render_mode

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from dribble.config import (ConfigError, Grid, LearnerConfig, field, nonneg, one_of, positive, unit_closed,
                             unit_open_closed)
 
@@ -12,6 +14,10 @@ class ActionGrids:
     vx: Grid = field(factory=lambda: Grid(0.0, 100.0, 17), doc="vx actions (mm/s)")
     vy: Grid = field(factory=lambda: Grid(-40.0, 40.0, 17), doc="vy actions (mm/s)")
     vtheta: Grid = field(factory=lambda: Grid(-40.0, 40.0, 17), doc="vtheta actions (deg/s)")
+
+    def speeds(self) -> list[np.ndarray]:
+        """Each grid's speeds, vx, vy, vtheta (``Learner.action_grids``)."""
+        return [np.linspace(g.min, g.max, g.n) for g in (self.vx, self.vy, self.vtheta)]
 
 
 @dataclass

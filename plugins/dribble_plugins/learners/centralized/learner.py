@@ -67,6 +67,10 @@ class CentralizedLearner(Learner):
 
     label = "Centralized"
 
+    @classmethod
+    def action_grids(cls, cfg):
+        return cfg.actions.speeds()
+
     def __init__(self, cfg, *, q_init, transfer, source):
         super().__init__(cfg, q_init=q_init, transfer=transfer, source=source)
         if isinstance(transfer, NASh):

@@ -44,6 +44,10 @@ class DecentralizedLearner(Learner):
     drivers = (RL, RL, RL)
     rho_only = (False, False, False)
 
+    @classmethod
+    def action_grids(cls, cfg):
+        return cfg.actions.speeds()
+
     def __init__(self, cfg, *, q_init, transfer, source):
         super().__init__(cfg, q_init=q_init, transfer=transfer, source=source)
         grids = (cfg.actions.vx, cfg.actions.vy, cfg.actions.vtheta)
