@@ -13,8 +13,13 @@ Files written into the sweep folder:
   ``table2.md`` (both, ours beside the paper's, with the difference);
 - ``summary.md``: final training values, time to threshold and its ratios, and the claims of
   the paper's section 6 checked against our numbers.
+
+One module a job: :mod:`.configuration` (each job's configuration, found by its identity, never
+its label), :mod:`.tables` (Table 2, the training table), :mod:`.paper_figures` (figures 2-5),
+:mod:`.paper_claims` (the claims as hypotheses, their numbers from :mod:`dribble.reference`),
+:mod:`.summary` (summary.md), :mod:`.settings` (what the report reads from the sweep's config);
+this one writes the files.
 """
-from __future__ import annotations
 from __future__ import annotations
 
 import dataclasses
@@ -38,7 +43,8 @@ __all__ = ["BY_CONSTRUCTION", "CONTRADICTED", "EPISODES", "FAMILY_ORDER", "NOT_C
            "REPRODUCED", "RUNS", "SOURCE_ORDER", "UNDECIDED", "Claim", "Comparison", "Configuration", "Settings",
            "best_of", "claims", "claims_frame", "claims_markdown", "configurations", "draw", "draw_figures",
            "fitness_direction", "identical_families", "invariance_markdown", "learned", "report", "run_level",
-           "summary_markdown", "swept_columns", "table2", "table2_episodes", "table2_markdown", "training_table"]
+           "paper_table", "summary_markdown", "swept_columns", "table2", "table2_episodes", "table2_markdown",
+           "training_table"]
 log = logging.getLogger("dribble")
 
 

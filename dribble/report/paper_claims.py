@@ -11,7 +11,7 @@ from .. import reference
 from .. import stats as st
 from .. import thresholds as th
 from .configuration import FAMILY_ORDER, PAPER_BEST, Q_ORDER, SOURCE_ORDER, Configuration, best_of, find, learned
-from .formatting import _fmt, _interval, _num, _p
+from .formatting import episodes_text, interval, number, p_value
 from .settings import Settings
 from .tables import paper_index, run_level, table2_episodes
 
@@ -112,10 +112,10 @@ def _ordering_claim(key: str, text: str, comparisons: list[Comparison], unit: st
     needed = None if not open_ or any(n is None for n in open_) else max(open_)
     n = min(min(len(c.a), len(c.b)) for c in comparisons)
     kind = "paired sign-flip test" if comparisons[0].paired else "permutation test of Welch's t"
-    ours = "; ".join(f"{c.name}: {_num(np.mean(c.a))} vs {_num(np.mean(c.b))}" for c in comparisons)
-    ci = "; ".join(f"{c.name.split(':')[0]} diff {_num(r['diff'].estimate)} {_interval(r['diff'])}"
+    ours = "; ".join(f"{c.name}: {number(np.mean(c.a))} vs {number(np.mean(c.b))}" for c in comparisons)
+    ci = "; ".join(f"{c.name.split(':')[0]} diff {number(r['diff'].estimate)} {interval(r['diff'])}"
                    for c, r in zip(comparisons, results))
-    test = (f"one-sided {kind} per comparison, p = " + ", ".join(_p(r["p"]) for r in results)
+    test = (f"one-sided {kind} per comparison, p = " + ", ".join(p_value(r["p"]) for r in results)
             + (f" (all < {alpha:g} to reproduce; the other way < {alpha / m:.3g} contradicts)" if m > 1 else ""))
     return Claim(text, status, ours + (f" ({note})" if note else ""), key, n, unit, ci, test, needed)
 
@@ -134,9 +134,9 @@ def _value_claim(key: str, text: str, iv: st.Interval, paper: float, low: float,
     else:
         status = UNDECIDED
     needed = st.runs_to_decide_value(iv, paper, min(paper - low, high - paper)) if status == UNDECIDED else None
-    ci = f"{name} {_num(scale * iv.estimate, digits)} {_interval(iv, digits, scale)} (paper {_num(scale * paper, digits)})"
+    ci = f"{name} {number(scale * iv.estimate, digits)} {interval(iv, digits, scale)} (paper {number(scale * paper, digits)})"
     test = (f"{how}: the paper's value outside it contradicts; inside it, with "
-            f"the CI within [{_num(scale * low, digits)}, {_num(scale * high, digits)}], reproduces")
+            f"the CI within [{number(scale * low, digits)}, {number(scale * high, digits)}], reproduces")
     return Claim(text, status, ours or ci, key, iv.n, unit, ci, test, needed)
 
 
@@ -182,7 +182,7 @@ def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.
         p0 = paper["dl_asymptote"]
         out.append(_value_claim("dl_asymptote", text, iv, p0, p0 - ASYMPTOTE_SLACK, p0 + ASYMPTOTE_SLACK, RUNS,
                                 "settle episode of the mean smoothed F", 0,
-                                f"{dl.label}: smoothed F settles (within 10 % of its range) from episode {_fmt(at)}",
+                                f"{dl.label}: smoothed F settles (within 10 % of its range) from episode {episodes_text(at)}",
                                 how=f"bootstrap CI over runs ({ASYMPTOTE_RESAMPLES} resamples of the mean curve)"))
     else:
         out.append(Claim(text, NOT_CHECKED, f"needs DL runs of at least {paper['dl_asymptote']} episodes", "dl_asymptote"))
@@ -203,7 +203,7 @@ def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.
 
         def reached(t):
             return ", ".join(f"{f} {int(np.isfinite(times[f][t]).sum())}/{len(times[f][t])} runs, median "
-                             f"{_fmt(float(np.median(times[f][t])))}" for f in FAMILY_ORDER)
+                             f"{episodes_text(float(np.median(times[f][t])))}" for f in FAMILY_ORDER)
 
         for t in settings.thresholds:
             if t == paper["threshold"]:
@@ -238,8 +238,8 @@ def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.
             p0 = paper[key] / 100
             out.append(_value_claim(key, text, iv, p0, p0 - SPEEDUP_POINTS / 100, p0 + SPEEDUP_POINTS / 100,
                                     EPISODES, "% shorter, 100 (1 - mean NASh / mean " + other + ")", 1,
-                                    f"{labels['NASh']} {_num(a.mean())} s ({len(a)} episodes), {labels[other]} "
-                                    f"{_num(b.mean())} s ({len(b)} episodes); {t2_unit_note}", scale=100.0))
+                                    f"{labels['NASh']} {number(a.mean())} s ({len(a)} episodes), {labels[other]} "
+                                    f"{number(b.mean())} s ({len(b)} episodes); {t2_unit_note}", scale=100.0))
         else:
             out.append(Claim(text, NOT_CHECKED, f"needs Table 2 rows of NASh and {other}", key))
 
@@ -363,10 +363,10 @@ def _source_quality_claims(configs: dict[str, Configuration], runs: dict[str, pd
         needed = None
         if status == UNDECIDED and sizes and max(sizes) > 0:
             needed = st.runs_needed(max(sizes), alpha=level / 2)
-        ours = "; ".join(f"{s} source {col} {_num(float(runs[by_source[s].label][col].mean()))} vs best "
-                         f"{_num(float(ref[col].mean()))}" for s, col, *_ in results)
-        ci = "; ".join(f"{s} - best {col} {_num(iv.estimate)} {_interval(iv)}" for s, col, _, iv, _ in results)
-        test = (f"two-sided permutation tests of Welch's t, p = {', '.join(_p(p) for *_, p, _, _ in results)} "
+        ours = "; ".join(f"{s} source {col} {number(float(runs[by_source[s].label][col].mean()))} vs best "
+                         f"{number(float(ref[col].mean()))}" for s, col, *_ in results)
+        ci = "; ".join(f"{s} - best {col} {number(iv.estimate)} {interval(iv)}" for s, col, _, iv, _ in results)
+        test = (f"two-sided permutation tests of Welch's t, p = {', '.join(p_value(p) for *_, p, _, _ in results)} "
                 f"(any < {level:.3g}, Bonferroni over {m}, reproduces; no difference cannot contradict)")
         out.append(Claim(text, status, "final-window values over runs: " + ours, key,
                          min(c.runs for c in by_source.values()), RUNS, ci, test, needed))

@@ -7,7 +7,7 @@ from .. import reference
 from .. import stats as st
 from .. import thresholds as th
 from .configuration import FAMILY_ORDER, Configuration, best_of, identical_families
-from .formatting import _cell, _fmt, _num, _pct
+from .formatting import episodes_text, mean_se_ci, number, percent
 from .paper_claims import ASYMPTOTE_SLACK, RATIO_FACTOR, SPEEDUP_POINTS, claims_markdown
 from .settings import Settings
 
@@ -47,8 +47,8 @@ def summary_markdown(configs, table, training, claim_list, settings: Settings, d
                   STATISTICS_NOTE.format(resamples=st.RESAMPLES, seed=st.SEED), "",
                   "| Method | N runs | t_DP (s) | %t_FS | reward sum | F |", "|---|---|---|---|---|---|"]
         for _, r in training.iterrows():
-            lines.append(f"| {r['method']} | {r['runs']} | {_cell(r, 't_dp', 2)} | {_cell(r, 'pct_t_fs', 2)} | "
-                         f"{_cell(r, 'reward_sum', 3)} | {_cell(r, 'fitness', 3)} |")
+            lines.append(f"| {r['method']} | {r['runs']} | {mean_se_ci(r, 't_dp', 2)} | {mean_se_ci(r, 'pct_t_fs', 2)} | "
+                         f"{mean_se_ci(r, 'reward_sum', 3)} | {mean_se_ci(r, 'fitness', 3)} |")
         lines.append("")
         sign = "<=" if direction in ("down", None) else ">="
         first, last = training["f_first"].mean(), training["f_last"].mean()
@@ -69,10 +69,10 @@ def summary_markdown(configs, table, training, claim_list, settings: Settings, d
                   + " | asymptote |",
                   "|---|---|---|---|" + "---|" * len(settings.thresholds) + "---|"]
         for _, r in training.iterrows():
-            reach = " | ".join(_fmt(None if pd.isna(r[f"reach_{t:g}"]) else int(r[f"reach_{t:g}"]))
+            reach = " | ".join(episodes_text(None if pd.isna(r[f"reach_{t:g}"]) else int(r[f"reach_{t:g}"]))
                                for t in settings.thresholds)
             lines.append(f"| {r['method']} | {r['f_first']:.3f} | {r['f_last']:.3f} | {r['f_lowest']:.3f} | {reach} | "
-                         f"{_fmt(None if pd.isna(r['asymptote']) else int(r['asymptote']))} |")
+                         f"{episodes_text(None if pd.isna(r['asymptote']) else int(r['asymptote']))} |")
         lines += ["", f"Per run: each run's own first episode with smoothed F {sign} the threshold (same window). "
                   "A run that never reaches it within its episodes is counted as \"never\" (+inf): the median "
                   "over runs and its percentile-bootstrap CI order it after every finite time, and are \"never\" "
@@ -84,22 +84,22 @@ def summary_markdown(configs, table, training, claim_list, settings: Settings, d
             cells = []
             for t in settings.thresholds:
                 med, lo, hi = (r[f"reach_{k}_{t:g}"] for k in ("median", "lo", "hi"))
-                cells.append(f"{r[f'reach_runs_{t:g}']}/{r['runs']}, {_num(med, 0)} [{_num(lo, 0)}, {_num(hi, 0)}]")
+                cells.append(f"{r[f'reach_runs_{t:g}']}/{r['runs']}, {number(med, 0)} [{number(lo, 0)}, {number(hi, 0)}]")
             lines.append(f"| {r['method']} | {r['runs']} | " + " | ".join(cells) + " |")
         lines.append("")
         picks = {f: best_of(configs, f) for f in FAMILY_ORDER}
         if picks["NASh"] and (picks["DL"] or picks["CoSh"]):
             tr = training.set_index("method")
             paper = reference.CLAIMS
-            lines += [f"Ratios of the mean curves' time to threshold (paper: NASh/DL {_pct(paper['nash_over_dl'])}, "
-                      f"NASh/CoSh {_pct(paper['nash_over_cosh'])}, at F = {paper['threshold']:g}; the claims below use "
+            lines += [f"Ratios of the mean curves' time to threshold (paper: NASh/DL {percent(paper['nash_over_dl'])}, "
+                      f"NASh/CoSh {percent(paper['nash_over_cosh'])}, at F = {paper['threshold']:g}; the claims below use "
                       "the per-run times):", ""]
             for t in settings.thresholds:
                 e = {f: (None if c is None or pd.isna(tr.loc[c.label, f"reach_{t:g}"])
                          else int(tr.loc[c.label, f"reach_{t:g}"])) for f, c in picks.items()}
-                lines.append(f"- F {sign} {t:g}: NASh/DL {_pct(th.ratio(e['NASh'], e['DL']))}, "
-                             f"NASh/CoSh {_pct(th.ratio(e['NASh'], e['CoSh']))} "
-                             f"({', '.join(f'{c.label} {_fmt(e[f])}' for f, c in picks.items() if c)})")
+                lines.append(f"- F {sign} {t:g}: NASh/DL {percent(th.ratio(e['NASh'], e['DL']))}, "
+                             f"NASh/CoSh {percent(th.ratio(e['NASh'], e['CoSh']))} "
+                             f"({', '.join(f'{c.label} {episodes_text(e[f])}' for f, c in picks.items() if c)})")
             lines.append("")
     lines += invariance_markdown(configs)
     if len(table):
