@@ -7,7 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dribble import reference, report
+from dribble import reference, report, stats
+from dribble.report import paper_claims
 from dribble import thresholds as th
 
 PLUGINS = {  # method -> (learner, transfer, q_init, source)
@@ -201,7 +202,7 @@ def test_figure5_takes_the_papers_pick_else_the_best_reward_sum():
 def test_identical_initializations_are_reported_not_ranked():
     same = [rows(m, j, t_dp=lambda r, e: 40 + e) for j, m in enumerate(["DL pessimistic", "DL zeros", "DL optimistic"])]
     configs = report.configurations(pd.concat(same))
-    claim = report._best_init_claim(report.learned(configs, "DL"), "DL", "DL zeros best")
+    claim = paper_claims._best_init_claim(report.learned(configs, "DL"), "DL", "DL zeros best")
     assert claim.status == "fails by construction" and "identical" in claim.ours and "not tested" in claim.test
     assert report.identical_families(configs) == ["DL"]
     assert "Q + c" in "\n".join(report.invariance_markdown(configs))
@@ -222,7 +223,7 @@ def _inits(shift, sd, runs=6):
 @pytest.mark.parametrize("shift, sd, status", [(1.0, 0.1, "reproduced"), (-1.0, 0.1, "contradicted"),
                                                (0.05, 1.0, "undecided")])
 def test_initializations_are_ordered_by_a_permutation_test_on_run_level_reward_sums(shift, sd, status):
-    claim = report._best_init_claim(report.learned(_inits(shift, sd), "DL"), "DL", "DL zeros best")
+    claim = paper_claims._best_init_claim(report.learned(_inits(shift, sd), "DL"), "DL", "DL zeros best")
     assert claim.status == status
     assert claim.n == 6 and claim.unit == report.RUNS and "Welch" in claim.test and "diff" in claim.ci
     if status == "undecided":
@@ -242,6 +243,41 @@ def test_source_ordering_claim_checks_the_three_sources():
     assert sources.status == "reproduced" and sources.unit == report.EPISODES and sources.n == 10
     assert next(c for c in claims if c.key == "sources_slow").status == "reproduced"
     assert next(c for c in claims if c.text.startswith("D-RL")).status == "not checked"
+
+
+def _table2_sweep(labels: dict[str, str]) -> pd.DataFrame:
+    """Test rows of RL-FLC, DL zeros (trained) and the three sources, each method under ``labels[method]``."""
+    spec = {"RL-FLC": (62, 14), "DL zeros": (58, 4), "Best source": (70, 7), "Slow source": (93, 0.5),
+            "Fast source": (41, 90)}
+    parts = []
+    for job, (method, (t, p)) in enumerate(spec.items()):
+        vary = (lambda r, e, t=t: t + e % 3), (lambda r, e, p=p: p + e % 2)
+        parts.append(rows(method, job, phase="test", runs=1, t_dp=vary[0], pct=vary[1]))
+        if method == "DL zeros":
+            parts.append(rows(method, job))
+    return pd.concat(parts).assign(method=lambda d: d["method"].map(lambda m: labels.get(m, m)))
+
+
+def test_claims_and_table2_find_the_papers_rows_by_identity_not_by_label(tmp_path):
+    # A label= override renames each row; the claims and Table 2 still know what each job ran.
+    renamed = {"RL-FLC": "baseline", "DL zeros": "mine", "Best source": "controller A", "Slow source": "careful",
+               "Fast source": "Slow source"}  # even the paper's name of another row
+    verdicts = {}
+    for labels in ({}, renamed):
+        configs = report.configurations(_table2_sweep(labels))
+        settings = report.Settings(window=(1, 10))
+        table = report.table2(configs, settings.window)
+        claims = report.claims(configs, table, report.training_table(configs, 50, (0.12,), "down"), settings, "down")
+        verdicts[bool(labels)] = {c.key: c.status for c in claims if c.key in ("drl_vs_rlflc", "sources_fast",
+                                                                               "sources_slow")}
+    assert verdicts[False] == verdicts[True] == {"drl_vs_rlflc": "reproduced", "sources_fast": "reproduced",
+                                                 "sources_slow": "reproduced"}
+    report.report(_table2_sweep(renamed), tmp_path, report.Settings(window=(1, 10)), figures=False)
+    assert list(pd.read_csv(tmp_path / "table2.csv")["method"]) == ["baseline", "mine", "controller A", "careful",
+                                                                     "Slow source"]
+    md = (tmp_path / "table2.md").read_text().splitlines()
+    assert "62.19 ± 3.30" in next(line for line in md if line.startswith("| baseline"))  # RL-FLC's row of the paper
+    assert "41.55 ± 0.44" in next(line for line in md if line.startswith("| Slow source"))  # the fast source's
 
 
 def test_threshold_claim_uses_each_methods_pick():
@@ -289,8 +325,8 @@ def test_training_table_gives_runs_se_and_a_bootstrap_ci_of_each_mean():
 @pytest.mark.parametrize("lo, hi, status", [(0.25, 0.28, "reproduced"), (0.10, 0.50, "undecided"),
                                             (0.30, 0.35, "contradicted"), (float("nan"), float("nan"), "undecided")])
 def test_value_claims_hold_the_papers_value_against_the_ci(lo, hi, status):
-    iv = report.st.Interval(0.27, lo, hi, 5)
-    claim = report._value_claim("k", "text", iv, 0.266, 0.266 / 1.5, 0.266 * 1.5, report.RUNS, "ratio")
+    iv = stats.Interval(0.27, lo, hi, 5)
+    claim = paper_claims._value_claim("k", "text", iv, 0.266, 0.266 / 1.5, 0.266 * 1.5, report.RUNS, "ratio")
     assert claim.status == status
 
 
