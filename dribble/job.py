@@ -8,6 +8,7 @@ complete (or failed, with its error). Trained runs are also kept in the content-
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import logging
@@ -29,7 +30,7 @@ from .fingerprint import code_fingerprint
 from .measures import best_run_score, episode_measures, final_window, learning_summary
 from .schedules import epsilon
 from .results import (ResultFileError, atomic_write_bytes, atomic_write_text, file_digest, load_policy, read_json,
-                      save_policy, save_table, write_json)
+                      policy_bytes, save_table, write_json)
 from .interfaces import Simulator
 from .runner import Plugins, Progress, build, choose_engine, engine_line, plugin_config, run_test_protocol, train
 
@@ -357,15 +358,20 @@ class Job:
         seconds = time.perf_counter() - t0
         meta = {"config": plugin_container(cfg), "seed": int(cfg.seed), "run": run, "method": self.method,
                 "key": key, "fingerprint": fingerprint(cfg), "seconds": seconds, "steps": int(stats[:, 0].sum())}
-        arrays = {**p.learner.policy(), "train_stats": stats}
-        self._save_policy(self.dir / "policies" / f"run_{run}.npz", arrays, meta)
+        data = policy_bytes({**p.learner.policy(), "train_stats": stats}, meta)
+        self._save_policy(self.dir / "policies" / f"run_{run}.npz", data)
         if self.store is not None:
-            self._save_policy(self.store / key / f"run_{run}.npz", arrays, meta)
+            self._save_policy(self.store / key / f"run_{run}.npz", data)
         return stats
 
-    def _save_policy(self, path: Path, arrays, meta) -> None:
-        save_policy(path, arrays, meta)
-        atomic_write_text(path.with_suffix(".yaml"), OmegaConf.to_yaml(self.cfg))  # the config beside it
+    def _save_policy(self, path: Path, data: bytes) -> None:
+        atomic_write_bytes(path, data)
+        atomic_write_text(path.with_suffix(".yaml"), self.config_yaml)  # the config beside it
+
+    @functools.cached_property
+    def config_yaml(self) -> str:
+        """The job's config as YAML (written beside every policy; rendered once, it costs ~30 ms)."""
+        return OmegaConf.to_yaml(self.cfg)
 
     def _foreign(self, meta: dict, key: str, run: int) -> str | None:
         """Why a stored run's own header does not belong to the slot it was found in (None: it does)."""
@@ -407,7 +413,7 @@ class Job:
             return None
         target = self.dir / "policies" / f"run_{run}.npz"
         atomic_write_bytes(target, path.read_bytes())
-        atomic_write_text(target.with_suffix(".yaml"), OmegaConf.to_yaml(self.cfg))
+        atomic_write_text(target.with_suffix(".yaml"), self.config_yaml)
         log.info("%s run %d/%d: reusing the stored run %s", self.method, run + 1, self.cfg.runs, path)
         return arrays["train_stats"]
 

@@ -98,6 +98,11 @@ def _check_header(path: Path, meta: Any, kind: str) -> dict:
 
 def save_policy(path: Path, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
     """Learned tables plus a header (kind, schema version, config, shapes) as one ``.npz``."""
+    atomic_write_bytes(path, policy_bytes(arrays, meta))
+
+
+def policy_bytes(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> bytes:
+    """The ``.npz`` file :func:`save_policy` writes, as bytes (compressed once for several copies)."""
     arrays = {k: np.asarray(v) for k, v in arrays.items()}
     for k, v in arrays.items():
         if v.dtype.hasobject:  # numpy would pickle it, and loading refuses pickles
@@ -108,7 +113,7 @@ def save_policy(path: Path, arrays: dict[str, np.ndarray], meta: dict[str, Any])
               "arrays": {k: {"dtype": v.dtype.str, "shape": list(v.shape)} for k, v in arrays.items()}}
     buf = io.BytesIO()
     np.savez_compressed(buf, **{META: np.array(json.dumps(header, sort_keys=True, default=str))}, **arrays)
-    atomic_write_bytes(path, buf.getvalue())
+    return buf.getvalue()
 
 
 def _read_npz(path: Path) -> dict[str, np.ndarray]:
