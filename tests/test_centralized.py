@@ -97,6 +97,11 @@ def test_compiled_and_reference_paths_agree_bit_for_bit(compose_config, case):
     assert np.count_nonzero(W_fast) > 10
 
 
+def test_the_lazy_trace_update_is_refused_naming_the_key(compose_config):
+    with pytest.raises(ConfigError, match=r"learner.trace_update='lazy': expected eager with learner=centralized"):
+        build(compose_config("learner=centralized", "learner.trace_update=lazy"))
+
+
 def test_nash_is_refused_naming_the_transfer(compose_config):
     with pytest.raises(ConfigError, match=r"transfer.name='nash': expected none, cosh"):
         build(compose_config("learner=centralized", "transfer=nash"))

@@ -33,10 +33,9 @@ def run(cfg, engine: str, seed: int = 0, run_index: int = 0, chunk: int = 100) -
     fast = choose_engine(p, engine)
     assert (fast is None) == (engine == "reference")
     stats = train(p, fast, seed, run_index, chunk) if p.learner.trains() else np.zeros((0, 7))
-    W = p.learner.W.copy()
-    policy = {k: np.array(v) for k, v in p.learner.policy().items()}
+    policy = {k: np.array(v) for k, v in p.learner.policy().items()}  # the tables the agents read
     test = run_test_protocol(p, fast, seed, run_index, policy, TEST_EPISODES, 0.15, 23.965858, 1, chunk)
-    return Outcome(stats, W, test, p.learner.W.copy())
+    return Outcome(stats, policy["W"], test, np.array(p.learner.policy()["W"]))
 
 
 def assert_identical(a: Outcome, b: Outcome) -> None:
@@ -68,6 +67,14 @@ CASES = {
     "dl_sum_penalty": (["simulator.rx_penalty=sum"], 40),
     "source_only": (["learner=source_only", "source=slow", "simulator.noise=0.1"], 40),
     "paper_rbf": (["profile=paper", "transfer=nash", "q_init=optimistic", "simulator.noise=0.1"], 25),
+    # the lazy trace update: both paths run the same lazy functions
+    "dl_lazy": (["q_init=zeros", "learner.trace_update=lazy"], 40),
+    "dl_textbook_lazy": (["learner.reset_traces=true", "learner.bootstrap_terminal=false", "learner.trace_update=lazy"],
+                         40),
+    "nash_lazy": (NASH + ["learner.trace_update=lazy"], 40),
+    "rl_flc_lazy": (["learner=rl_flc", "learner.trace_update=lazy"], 20),
+    "paper_rbf_lazy": (["profile=paper", "transfer=nash", "q_init=optimistic", "simulator.noise=0.1",
+                        "learner.trace_update=lazy"], 25),
 }
 
 
@@ -87,7 +94,9 @@ def test_paper_profile_uses_rbf_features_on_the_fast_path(compose_config):
     assert choose_engine(p, "auto") is not None
 
 
-@pytest.mark.parametrize("overrides", [["q_init=zeros"], ["profile=paper"]], ids=["onehot", "rbf"])
+@pytest.mark.parametrize("overrides", [["q_init=zeros"], ["profile=paper"], ["learner.trace_update=lazy"],
+                                       ["profile=paper", "learner.trace_update=lazy"]],
+                         ids=["onehot", "rbf", "onehot_lazy", "rbf_lazy"])
 def test_results_do_not_depend_on_the_chunk_size(compose_config, overrides):
     cfg = compose_config(*overrides, "learner.episodes=30")
     whole = run(cfg, "fast", chunk=100)

@@ -249,3 +249,124 @@ def test_truncated_rbf_equals_the_dense_rbf_on_the_kept_centres(obs):
     idx, val = active(feat.spec("rbf", PAPER, 0.5, 3), obs)
     assert np.array_equal(val, dense[idx])
     assert dense[idx].sum() > 0.99 * dense.sum() > 0.0  # the kept centres hold almost all the mass
+
+
+# -- the lazy update ---------------------------------------------------------------------------
+
+class Lazy:
+    """The lazy update (``learner.trace_update=lazy``), driven from Python: W holds what has been
+    written; :meth:`table` adds the pending shares (what the agents read)."""
+
+    def __init__(self, n_features, n_actions):
+        self.t = sarsa.sparse_traces(3, n_features, n_actions, lazy=True)
+
+    def update(self, W, idx, val, k, a, ad, gl, cutoff):
+        sarsa.lazy_mark(AGENT, W, idx, val, k, a, self.t)
+        sarsa.lazy_apply(AGENT, W, ad, gl, cutoff, self.t)
+
+    def table(self, W):
+        return sarsa.lazy_table(W, self.t)
+
+    def traces(self, shape):
+        e = np.zeros(shape)
+        t = self.t
+        for m in range(t.count[AGENT]):
+            e[t.feature[AGENT, m], t.action[AGENT, m]] = t.value[AGENT, m] * t.scale[AGENT, m] * t.decay[AGENT]
+        return e
+
+
+def lazy_step(W, tr, s, a, r, s_next=None, a_next=None, gl=GAMMA * LAM, cutoff=CUTOFF):
+    """:func:`sarsa_step` reading Q through the pending shares."""
+    idx, val, k = onehot(s)
+    target = r
+    if s_next is not None:
+        i2, v2, k2 = onehot(s_next)
+        target += GAMMA * sarsa.lazy_q_value(W, tr.t, AGENT, i2, v2, k2, a_next)
+    delta = target - sarsa.lazy_q_value(W, tr.t, AGENT, idx, val, k, a)
+    tr.update(W, idx, val, k, a, ALPHA * delta, gl, cutoff)
+    return delta
+
+
+def test_lazy_update_gives_the_three_steps_by_hand():
+    """The hand-worked steps of :func:`test_three_steps_by_hand`, W read with its pending shares."""
+    W = np.zeros((3, 2, 2))
+    tr = Lazy(2, 2)
+    assert lazy_step(W, tr, 0, 1, 1.0, 1, 0) == pytest.approx(1.0)
+    assert lazy_step(W, tr, 1, 0, -1.0, 0, 1) == pytest.approx(-0.5)
+    assert tr.table(W)[AGENT] == pytest.approx(np.array([[0.0, 0.275], [-0.25, 0.0]]))
+    assert lazy_step(W, tr, 0, 1, 2.0) == pytest.approx(1.725)
+    assert tr.table(W)[AGENT] == pytest.approx(np.array([[0.0, 1.1375], [0.52625, 0.0]]))
+    assert tr.traces((2, 2)) == pytest.approx(np.array([[0.0, 0.9], [0.81, 0.0]]))
+    assert not W[AGENT, 1, 0]  # (s1, a0) has not been read or marked since: its share is still pending
+    assert not tr.table(W)[0].any() and not tr.table(W)[2].any()
+
+
+@pytest.mark.parametrize("gl, cutoff", [(0.81, 1e-13), (0.5, 1e-13), (0.99, 1e-10)])
+@pytest.mark.parametrize("features", ["onehot", "rbf"])
+def test_lazy_and_eager_updates_agree_to_rounding(features, gl, cutoff):
+    """Random transitions long enough to rebase the running sum many times (p < 2^-20 after 66, 20
+    and 1380 steps): the tables the agents read agree with the eager update's to rounding. (The
+    lazy update drops a trace at the first rebase after it fell below the cutoff, so with a cutoff
+    this small what it adds past the eager drop is below rounding too.)"""
+    rng = np.random.default_rng(0)
+    grids = (Grid(0.0, 600.0, 5), Grid(-30.0, 30.0, 4), Grid(-30.0, 30.0, 4))
+    f = feat.spec(features, grids, 0.5, 3)
+    n_f, n_a, k_max = feat.n_features(f), 5, feat.max_active(f)
+    W_e, W_l = np.zeros((3, n_f, n_a)), np.zeros((3, n_f, n_a))
+    eager, lazy = Sparse(n_f, n_a), Lazy(n_f, n_a)
+    rebased = 0
+    for _ in range(3000):
+        obs = rng.uniform([0.0, -40.0, -40.0], [650.0, 40.0, 40.0])
+        idx, val = np.zeros(k_max, dtype=np.int64), np.zeros(k_max)
+        k = feat.features(f, obs, idx, val)
+        a, ad = int(rng.integers(n_a)), float(rng.normal())
+        eager.update(W_e, idx, val, k, a, ad, gl, cutoff)
+        lazy.update(W_l, idx, val, k, a, ad, gl, cutoff)
+        rebased += lazy.t.decay[AGENT] == 1.0
+    assert rebased >= 2
+    table = lazy.table(W_l)
+    assert not np.array_equal(table, W_e)  # other roundings ...
+    np.testing.assert_allclose(table, W_e, rtol=1e-9, atol=1e-9 * np.abs(W_e).max())  # ... same sums
+    # both keep the traces above the cutoff (the lazy one drops them only when it rebases)
+    e_eager, e_lazy = eager.traces((n_f, n_a)), lazy.traces((n_f, n_a))
+    alive = e_eager > 0
+    np.testing.assert_allclose(e_lazy[alive], e_eager[alive], rtol=1e-9)
+    assert (e_lazy[~alive] < cutoff / gl ** 70).all()
+
+
+def test_lazy_update_drops_traces_below_the_cutoff_when_it_rebases():
+    """gl = 0.5: p falls below 2^-20 at the 21st step, when every pending share is written and the
+    traces below the cutoff go; until then a trace below the cutoff still adds its share."""
+    W, tr = np.zeros((3, 2, 2)), Lazy(2, 2)
+    tr.update(W, *onehot(0), 0, 1.0, 0.5, 0.2)  # (0, 0): 1, then 0.5, 0.25, 0.125 (< cutoff), ...
+    for step in range(2, 21):
+        tr.update(W, *onehot(1), 1, 1.0, 0.5, 0.2)
+        assert tr.t.count[AGENT] == 2 and tr.t.decay[AGENT] == 0.5 ** step
+    assert tr.table(W)[AGENT, 0, 0] == pytest.approx(2.0 - 0.5 ** 19)  # 1 + 0.5 + ... + 0.5^19
+    tr.update(W, *onehot(1), 1, 1.0, 0.5, 0.2)  # the 21st step rebases
+    assert tr.t.decay[AGENT] == 1.0 and tr.t.count[AGENT] == 1
+    assert W[AGENT, 0, 0] == pytest.approx(2.0 - 0.5 ** 20) and tr.t.position[AGENT, 0, 0] == -1
+    assert W[AGENT, 1, 1] == pytest.approx(20.0) and tr.traces((2, 2))[1, 1] == 0.5
+
+
+def test_lazy_reads_are_the_table_it_reports():
+    """What a choice reads (lazy_q_values) is, bit for bit, the table a policy stores (lazy_table)."""
+    rng = np.random.default_rng(3)
+    n_f, n_a = 6, 4
+    W, tr = rng.normal(size=(3, n_f, n_a)), Lazy(n_f, n_a)
+    for _ in range(50):
+        tr.update(W, *onehot(int(rng.integers(n_f))), int(rng.integers(n_a)), float(rng.normal()), 0.9, 1e-6)
+    table, q = tr.table(W), np.zeros(n_a)
+    for s in range(n_f):
+        sarsa.lazy_q_values(W, tr.t, AGENT, *onehot(s), n_a, q)
+        assert np.array_equal(q, table[AGENT, s])
+
+
+def test_lazy_clear_writes_the_pending_shares_first():
+    W, tr = np.zeros((3, 2, 2)), Lazy(2, 2)
+    tr.update(W, *onehot(0), 1, 1.0, 0.9, 1e-6)
+    tr.update(W, *onehot(1), 0, 1.0, 0.9, 1e-6)  # (0, 1) now holds 1 + 0.9, pending
+    before = tr.table(W)
+    sarsa.lazy_clear(AGENT, W, tr.t)
+    assert tr.t.count[AGENT] == 0 and (tr.t.position == -1).all()
+    assert np.array_equal(W, before) and W[AGENT, 0, 1] == pytest.approx(1.9)

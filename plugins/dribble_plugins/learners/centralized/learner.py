@@ -69,6 +69,9 @@ class CentralizedLearner(Learner):
 
     def __init__(self, cfg, *, q_init, transfer, source):
         super().__init__(cfg, q_init=q_init, transfer=transfer, source=source)
+        if cfg.trace_update != "eager":
+            raise ConfigError("learner.trace_update", cfg.trace_update,
+                              "eager with learner=centralized (the lazy update is the decentralized learners')")
         if isinstance(transfer, NASh):
             raise ConfigError("transfer.name", transfer.plugin_name,
                               "none, cosh or a plain-Python transfer with learner=centralized (NASh perturbs an "

@@ -35,8 +35,8 @@ drop_stale_cache(__file__)
 
 
 @register_jitable(_nrt=False)
-def choose(fspec, W, grids, nact, lo, hi, step, drivers, rho_only, use_source, tspec, sspec, obs, eps, beta, first,
-           rng, acts, speeds, fidx, fval, fk, q, work):
+def choose(fspec, W, sp, traces, grids, nact, lo, hi, step, drivers, rho_only, use_source, tspec, sspec, obs, eps,
+           beta, first, rng, acts, speeds, fidx, fval, fk, q, work):
     """The three agents' actions at ``obs`` into one slot's ``acts``, ``speeds``, ``fidx``, ``fval``, ``fk``
     (the arrays of :class:`.spec.Agents` it needs)."""
     # the record's working rows (no allocation here): source speeds, alignment speeds, lookup point
@@ -70,7 +70,10 @@ def choose(fspec, W, grids, nact, lo, hi, step, drivers, rho_only, use_source, t
         o[1] = 0.0 if rho_only[i] else obs[1]
         o[2] = 0.0 if rho_only[i] else obs[2]
         fk[i] = feat.features(fspec, o, fidx[i], fval[i])
-        sarsa.q_values(W, i, fidx[i], fval[i], fk[i], n, q[i])
+        if sp.lazy:
+            sarsa.lazy_q_values(W, traces, i, fidx[i], fval[i], fk[i], n, q[i])
+        else:
+            sarsa.q_values(W, i, fidx[i], fval[i], fk[i], n, q[i])
         a = select(tspec, q[i], n, s_i, eps, beta, first, rng)
         acts[i] = a
         speeds[i] = grids[i, a]
@@ -89,11 +92,18 @@ def update(W, drivers, p, traces, r, bootstrap, acts, fidx, fval, fk, acts2, q):
         else:
             target = r[i]
         idx, val, k, a = fidx[i], fval[i], fk[i], acts[i]
-        delta = target - sarsa.q_value(W, i, idx, val, k, a)
+        if p.lazy:
+            delta = target - sarsa.lazy_q_value(W, traces, i, idx, val, k, a)
+        else:
+            delta = target - sarsa.q_value(W, i, idx, val, k, a)
         if not np.isfinite(delta):
             return i + 1
-        sarsa.mark(i, idx, val, k, a, traces)
-        sarsa.apply(i, W, p.alpha * delta, p.gamma * p.lam, p.cutoff, traces)
+        if p.lazy:
+            sarsa.lazy_mark(i, W, idx, val, k, a, traces)
+            sarsa.lazy_apply(i, W, p.alpha * delta, p.gamma * p.lam, p.cutoff, traces)
+        else:
+            sarsa.mark(i, idx, val, k, a, traces)
+            sarsa.apply(i, W, p.alpha * delta, p.gamma * p.lam, p.cutoff, traces)
     return 0
 
 
@@ -105,9 +115,12 @@ def update(W, drivers, p, traces, r, bootstrap, acts, fidx, fval, fk, acts2, q):
 def begin(A, obs, eps, beta, learn, rng, speeds):
     if learn and A.sarsa.reset_traces:
         for i in range(3):
-            sarsa.clear(i, A.traces)
+            if A.sarsa.lazy:
+                sarsa.lazy_clear(i, A.W, A.traces)
+            else:
+                sarsa.clear(i, A.traces)
     s = A.slot[0]
-    choose(A.features, A.W, A.grids, A.n_actions, A.lo, A.hi, A.step, A.drivers, A.rho_only, A.use_source,
+    choose(A.features, A.W, A.sarsa, A.traces, A.grids, A.n_actions, A.lo, A.hi, A.step, A.drivers, A.rho_only, A.use_source,
            A.transfer, A.source, obs, eps, beta, True, rng, A.acts[s], A.speeds[s], A.fidx[s], A.fval[s],
            A.fk[s], A.q, A.work)
     for i in range(3):
@@ -118,7 +131,7 @@ def begin(A, obs, eps, beta, learn, rng, speeds):
 def step(A, obs, r, eps, beta, learn, rng, speeds):
     cur = A.slot[0]
     nxt = 1 - cur
-    choose(A.features, A.W, A.grids, A.n_actions, A.lo, A.hi, A.step, A.drivers, A.rho_only, A.use_source,
+    choose(A.features, A.W, A.sarsa, A.traces, A.grids, A.n_actions, A.lo, A.hi, A.step, A.drivers, A.rho_only, A.use_source,
            A.transfer, A.source, obs, eps, beta, False, rng, A.acts[nxt], A.speeds[nxt], A.fidx[nxt], A.fval[nxt],
            A.fk[nxt], A.q, A.work)
     if learn:
@@ -140,7 +153,7 @@ def end(A, obs, r, terminated, eps, beta, learn, rng):
     nxt = 1 - cur
     bootstrap = sarsa.bootstraps(terminated, A.sarsa.bootstrap_terminal)
     if bootstrap:
-        choose(A.features, A.W, A.grids, A.n_actions, A.lo, A.hi, A.step, A.drivers, A.rho_only, A.use_source,
+        choose(A.features, A.W, A.sarsa, A.traces, A.grids, A.n_actions, A.lo, A.hi, A.step, A.drivers, A.rho_only, A.use_source,
                A.transfer, A.source, obs, eps, beta, False, rng, A.acts[nxt], A.speeds[nxt], A.fidx[nxt],
                A.fval[nxt], A.fk[nxt], A.q, A.work)
     return update(A.W, A.drivers, A.sarsa, A.traces, r, bootstrap, A.acts[cur], A.fidx[cur], A.fval[cur],

@@ -60,21 +60,37 @@ class DecentralizedLearner(Learner):
         self.k_max = feat.max_active(self.fspec)
         self.W = np.zeros((3, self.n_features, self.grids.shape[1]))
         self.rng = np.random.default_rng()
+        self._fresh_traces()
 
     # -- the run ---------------------------------------------------------------------------
     def begin_run(self, rng):
         self.rng = rng
         self.W = np.ascontiguousarray(self.q_init.initial(self.W.shape), dtype=np.float64)
+        self._fresh_traces()
+
+    def _fresh_traces(self):
+        """Dense traces (eager reference path), or the lazy traces both paths share."""
         self.E = np.zeros_like(self.W)
+        if self.lazy:
+            self.traces = sarsa.sparse_traces(3, self.n_features, self.W.shape[2], lazy=True)
+
+    @property
+    def lazy(self) -> bool:
+        return self.cfg.trace_update == "lazy"
+
+    def table(self) -> np.ndarray:
+        """The Q tables the agents read: W, with the lazy update's pending shares."""
+        return sarsa.lazy_table(self.W, self.traces) if self.lazy else self.W
 
     def policy(self):
-        return {"W": self.W, "fspec": feat.as_array(self.fspec), "grids": self.grids, "n_actions": self.n_actions}
+        return {"W": self.table(), "fspec": feat.as_array(self.fspec), "grids": self.grids,
+                "n_actions": self.n_actions}
 
     def load_policy(self, arrays):
         if arrays["W"].shape != self.W.shape:
             raise ValueError(f"policy table shape {arrays['W'].shape} does not fit this learner {self.W.shape}")
         self.W = np.array(arrays["W"], dtype=np.float64)
-        self.E = np.zeros_like(self.W)
+        self._fresh_traces()
 
     # -- one agent's choice ----------------------------------------------------------------
     def _source_index(self, i, src_speeds):
@@ -108,7 +124,10 @@ class DecentralizedLearner(Learner):
             val = np.zeros(self.k_max)
             k = feat.features(self.fspec, o, idx, val)
             q = np.zeros(n)
-            sarsa.q_values(self.W, i, idx, val, k, n, q)
+            if self.lazy:
+                sarsa.lazy_q_values(self.W, self.traces, i, idx, val, k, n, q)
+            else:
+                sarsa.q_values(self.W, i, idx, val, k, n, q)
             s_i = self._source_index(i, src) if src is not None else -1
             a = int(self.transfer.select(q, s_i, self.eps, self.beta, self.first, self.rng))
             acts.append(a)
@@ -133,6 +152,9 @@ class DecentralizedLearner(Learner):
         self.lookup_rho_only = self.rho_only_agents(learn)
         if learn and self.cfg.reset_traces:
             self.E[:] = 0.0
+            if self.lazy:
+                for i in range(3):
+                    sarsa.lazy_clear(i, self.W, self.traces)
         self.acts, speeds, self.feats, _ = self._choose(obs)
         return speeds
 
@@ -145,6 +167,11 @@ class DecentralizedLearner(Learner):
             idx, val, k = self.feats[i]
             a = self.acts[i]
             target = rewards[i] + c.gamma * qs_next[i][acts_next[i]] if bootstrap else rewards[i]
+            if self.lazy:
+                delta = target - sarsa.lazy_q_value(self.W, self.traces, i, idx, val, k, a)
+                sarsa.lazy_mark(i, self.W, idx, val, k, a, self.traces)
+                sarsa.lazy_apply(i, self.W, c.alpha * delta, gl, c.trace_cutoff, self.traces)
+                continue
             delta = target - sarsa.q_value(self.W, i, idx, val, k, a)
             sarsa.dense_update(self.W, self.E, i, idx, val, k, a, c.alpha * delta, gl, c.trace_cutoff)
 
@@ -239,7 +266,7 @@ class CompiledTrainer:
     def __init__(self, learner: DecentralizedLearner, simulator):
         self.learner, self.simulator = learner, simulator
         n_max = learner.grids.shape[1]
-        self.traces = sarsa.sparse_traces(3, learner.n_features, n_max)
+        self.traces = None if learner.lazy else sarsa.sparse_traces(3, learner.n_features, n_max)
         self.buffers = spec.buffers(learner.k_max, n_max)
         self.drivers = np.array(learner.drivers, dtype=np.int64)
         self.rho_only = {learn: np.array(learner.rho_only_agents(learn), dtype=np.bool_) for learn in (True, False)}
@@ -258,7 +285,8 @@ class CompiledTrainer:
         return StepTrainer(learner, simulator)
 
     def begin_run(self) -> None:
-        sarsa.reset_traces(self.traces)
+        if self.traces is not None:
+            sarsa.reset_traces(self.traces)
 
     def agents(self, learn: bool) -> spec.Agents:
         """The kernel's record of the learner's current tables (``W`` is replaced by each run)."""
@@ -266,7 +294,7 @@ class CompiledTrainer:
         source = L.source.kernel_spec() if L._needs_source else sources.NO_SOURCE
         return spec.Agents(L.fspec, L.W, L.grids, L.n_actions, L.grid_lo, L.grid_hi, L.grid_step, self.drivers,
                            self.rho_only[learn], bool(L._needs_source), L.transfer.kernel_spec(), source, self.params,
-                           self.traces, **self.buffers)
+                           L.traces if L.lazy else self.traces, **self.buffers)
 
     def run(self, eps: np.ndarray, beta: np.ndarray, learn: bool, agent_rng) -> np.ndarray:
         S = self.simulator
