@@ -3,7 +3,13 @@
 Each case trains one run of a configuration twice from the same seed, once per path, on the same
 episodes (the paths are bit-identical, so both see the same steps), and prints one line: steps
 per second of each path, their ratio, and the process's peak memory so far. Compilation is done
-before timing. A longer fast-path run of the full schedule gives the headline rate.
+before timing. A longer fast-path run of the full schedule gives the headline rate, once with
+each trace update (``learner.trace_update``: eager, the update as written; lazy, deferred to a
+running sum) for the learners that have both, side by side in the same process.
+
+Then a floor: the same world under a stripped kernel that does only what a learning step must
+(the world's decision period, three table lookups, three one-entry SARSA(0) updates; see
+``dribble_plugins.learners.decentralized.floor``), and how close the full runs come to it.
 
     python -m dribble.bench                     # all cases
     python -m dribble.bench --case dl_original  # one case
@@ -64,19 +70,60 @@ def peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def bench_case(name: str) -> str:
+def full_run(cfg) -> tuple[int, float]:
+    """Steps and seconds of the full schedule on the fast path (compiled before timing)."""
+    train(cfg, "fast", 2)
+    episodes = int(cfg.learner.episodes) if cfg.simulator.name == "kinematic" else 200
+    return train(cfg, "fast", episodes)
+
+
+def bench_case(name: str, full_rates: dict[str, float]) -> str:
     overrides, ref_episodes = CASES[name]
     cfg = compose(overrides)
     train(cfg, "fast", 2)  # compile (or load the cached kernels) before timing
     ref_steps, ref_s = train(cfg, "reference", ref_episodes)
     fast_steps, fast_s = train(cfg, "fast", ref_episodes)
     assert fast_steps == ref_steps, "the two paths diverged"
-    full_episodes = int(cfg.learner.episodes) if cfg.simulator.name == "kinematic" else 200
-    full_steps, full_s = train(cfg, "fast", full_episodes)
+    full_steps, full_s = full_run(cfg)
     ref_rate, fast_rate, full_rate = ref_steps / ref_s, fast_steps / fast_s, full_steps / full_s
-    return (f"{name:14s} fast {fast_rate:10,.0f} steps/s  reference {ref_rate:8,.0f} steps/s  "
+    full_rates[name] = full_rate
+    line = (f"{name:14s} fast {fast_rate:10,.0f} steps/s  reference {ref_rate:8,.0f} steps/s  "
             f"ratio {fast_rate / ref_rate:6.1f}x  (same {ref_steps:,} steps)  "
-            f"full run {full_rate:10,.0f} steps/s ({full_steps:,} steps)  peak {peak_mb():6.0f} MB")
+            f"full run eager {full_rate:10,.0f} steps/s ({full_steps:,} steps)")
+    if "trace_update" in cfg.learner and cfg.simulator.name == "kinematic":
+        lazy_steps, lazy_s = full_run(compose([*overrides, "learner.trace_update=lazy"]))
+        full_rates[name + "_lazy"] = lazy_steps / lazy_s
+        line += f"  lazy {lazy_steps / lazy_s:10,.0f} steps/s ({lazy_steps:,} steps, {full_s / lazy_s:4.2f}x)"
+    return line + f"  peak {peak_mb():6.0f} MB"
+
+
+def bench_floor(full_rates: dict[str, float]) -> str:
+    """Steps per second of the stripped kernel on the original profile's world and tables."""
+    from dribble_plugins.learners.decentralized.floor import run_floor
+
+    from .runner import build
+    from .schedules import epsilon
+    from .seeding import run_streams
+
+    cfg = compose(["simulator.noise=0.05"])
+    p = build(cfg)
+    L, lc = p.learner, cfg.learner
+    eps = epsilon(lc.episodes, lc.eps_kappa, lc.eps_offset)
+
+    def run(episodes):
+        streams = run_streams(int(cfg.seed), 0)
+        W = np.zeros_like(L.W)
+        t0 = time.perf_counter()
+        steps = run_floor(p.simulator.kernel_spec(), streams.world, L.fspec, W, L.grids, L.n_actions,
+                          eps[:episodes], float(lc.alpha), float(lc.gamma))
+        return steps, time.perf_counter() - t0
+
+    run(2)  # compile or load
+    steps, seconds = run(len(eps))
+    rate = steps / seconds
+    share = "".join(f", {k} at {v / rate:4.0%} of it" for k, v in full_rates.items() if k.startswith("dl_original"))
+    return (f"{'floor':14s} {rate:10,.0f} steps/s ({steps:,} steps): the world's step, three table lookups and "
+            f"three one-entry updates per step, nothing else{share}")
 
 
 def bench_paper(extra: list[str]) -> str:
@@ -102,8 +149,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--paper-profile", action="store_true", help="with --paper: also profile=paper")
     args = parser.parse_args(argv)
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    full_rates: dict[str, float] = {}
     for name in args.case or list(CASES):
-        print(bench_case(name), flush=True)
+        print(bench_case(name, full_rates), flush=True)
+    print(bench_floor(full_rates), flush=True)
     if args.paper:
         print(bench_paper([]), flush=True)
         if args.paper_profile:
