@@ -333,12 +333,28 @@ class Job:
                 "table2_row": c.evaluate.table2_row}
 
     def table(self, stats: np.ndarray, run: int, phase: str, noise: float, sim=None) -> pd.DataFrame:
-        sim = sim or self.plugins.simulator
-        df = episode_measures(stats, sim.dt, sim.report_speedup, self.cfg.fitness.t_dp_max)
-        cols = {**self.meta(), "simulator": sim.plugin_name, "trained_on": self.trained_on,
-                "run": run, "phase": phase, "noise": noise}
-        for k, v in reversed(list(cols.items())):
-            df.insert(0, k, v)
+        """One run's rows: its episodes' measures after the shared columns (:meth:`meta`)."""
+        return self.tables([(stats, run, phase, noise, sim)])
+
+    def tables(self, parts: list[tuple]) -> pd.DataFrame:
+        """The rows of several runs ``(stats, run, phase, noise, sim)``, built at once: the same frame
+        as the runs' :meth:`table` concatenated, without holding each run's rows twice on the way."""
+        columns, measures = [], []
+        for stats, run, phase, noise, sim in parts:
+            sim = sim or self.plugins.simulator
+            measures.append(episode_measures(stats, sim.dt, sim.report_speedup, self.cfg.fitness.t_dp_max))
+            columns.append({**self.meta(), "simulator": sim.plugin_name, "trained_on": self.trained_on,
+                            "run": run, "phase": phase, "noise": noise})
+        df = pd.concat(measures, ignore_index=True) if len(measures) > 1 else measures[0]
+        lengths = [len(m) for m in measures]
+        del measures
+        for k in reversed(list(columns[0])):
+            values = [c[k] for c in columns]
+            if all(v == values[0] and type(v) is type(values[0]) for v in values):
+                df.insert(0, k, values[0])
+            else:  # as a scalar column of each run's own frame would be, then concatenated
+                df.insert(0, k, pd.concat([pd.Series(v, index=range(n)) for v, n in zip(values, lengths)],
+                                          ignore_index=True))
         return df
 
     # -- training --------------------------------------------------------------------------
@@ -449,7 +465,8 @@ class Job:
         t0 = time.perf_counter()
         clear_results(self.dir)  # nothing of an earlier, killed or different run may mix with this one
         train_noise = p.simulator.noise
-        tables, scores = [], {}
+        parts, scores = [], {}  # the runs' raw statistics; their rows are built once, at the end
+        tables = []  # the runs' rows, while learning_summary needs them (its columns only)
         best_policy, best_so_far = None, 0  # only the best run's tables so far are kept (policies/ has every run's)
         if self.given is not None:  # no training: the test protocol runs on the given tables, as run 0
             best_policy = self.given[0]
@@ -458,48 +475,60 @@ class Job:
                 p.simulator.noise = train_noise
                 stats = self.train_run(run)
                 df = self.table(stats, run, "train", train_noise)
-                tables.append(df)
+                parts.append((stats, run, "train", train_noise, None))
+                tables.append(df[LEARNING_COLUMNS])
                 lc = p.learner.cfg
                 self._log(df, {"eps": epsilon(lc.episodes, lc.eps_kappa, lc.eps_offset)})
                 scores[run] = best_run_score(df, p.learner.cfg.episodes)
+                del df
                 if best_policy is None or scores[run] > scores[best_so_far]:  # max()'s rule: the first best
                     best_so_far, best_policy = run, {k: np.array(v) for k, v in p.learner.policy().items()}
         best = max(scores, key=scores.get) if scores else 0
         learning = learning_summary(pd.concat(tables), p.learner.cfg.episodes) if tables else None
+        del tables
         if learning:
             log.info("%s learning over %d runs: %s", self.method, cfg.runs, describe_learning(learning))
         if cfg.evaluate.enabled:
             sim = self.test_sim
             stats = self.test(best, best_policy, sim)
-            tables.append(self.table(stats, best, "test", cfg.evaluate.noise, sim))
+            parts.append((stats, best, "test", cfg.evaluate.noise, sim))
             ev = cfg.evaluate
-            self._log(tables[-1], {"beta": epsilon(ev.episodes, ev.beta_kappa, ev.beta_offset)})
-        episodes = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
+            self._log(self.table(*parts[-1]), {"beta": epsilon(ev.episodes, ev.beta_kappa, ev.beta_offset)})
+        episodes = self.tables(parts) if parts else pd.DataFrame()
+        del parts
         key = job_key(cfg)
         save_table(self.dir / "episodes.parquet", episodes, {"config": OmegaConf.to_container(cfg, resolve=True),
                                                              "key": key, "job": self.job_num})
         # the trained runs' policies (a given evaluate.policy stays where it is; its sha256 is in the key)
         written = ["episodes.parquet", *(f"policies/run_{r}.{ext}" for r in scores for ext in ("npz", "yaml"))]
-        if cfg.figures and len(episodes):
+        rows, steps = len(episodes), int(episodes["steps"].sum()) if len(episodes) else 0
+        objective, final = self.objective(episodes), _final_values(episodes, p.learner.cfg)
+        curve = episodes[CURVE_COLUMNS] if cfg.figures and len(episodes) else None
+        del episodes  # the figure reads a few columns: the full rows are not held while it is drawn
+        if curve is not None:
             from .figures import learning_curve
 
-            learning_curve(episodes, self.dir / "learning_curve.png", title=self.method, band=cfg.report.band)
+            learning_curve(curve, self.dir / "learning_curve.png", title=self.method, band=cfg.report.band)
             if (self.dir / "learning_curve.png").exists():  # not drawn for a job without training rows
                 written.append("learning_curve.png")
+            del curve
         record = {"status": "ok", "method": self.method, "method_identity": method_identity(cfg, p), "key": key,
                   "job": self.job_num,
                   "fingerprint": fingerprint(cfg), "files": {f: file_digest(self.dir / f) for f in written},
                   "best_run": best,
-                  "scores": scores, "learning": learning, "seconds": time.perf_counter() - t0, "rows": len(episodes),
-                  "steps": int(episodes["steps"].sum()) if len(episodes) else 0,
+                  "scores": scores, "learning": learning, "seconds": time.perf_counter() - t0, "rows": rows,
+                  "steps": steps,
                   "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-                  "objective": self.objective(episodes)}
+                  "objective": objective}
         t_log = time.perf_counter()
-        self.logger.finish({**record, "final": _final_values(episodes, p.learner.cfg)},
-                           [self.dir / f for f in written])
+        self.logger.finish({**record, "final": final}, [self.dir / f for f in written])
         record["logger_seconds"] = self.logger_seconds + time.perf_counter() - t_log  # what tracking cost
         write_json(self.dir / "job.json", record)
         return record
+
+
+LEARNING_COLUMNS = ["run", "episode", "t_dp", "pct_t_fs", "termination"]  # what learning_summary reads (a narrow copy)
+CURVE_COLUMNS = ["method", "run", "phase", "episode", "t_dp", "pct_t_fs"]  # what the job's learning curve reads
 
 
 def _final_values(episodes: pd.DataFrame, learner_cfg) -> dict[str, float]:
