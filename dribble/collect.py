@@ -82,6 +82,29 @@ def swept_values(configs: dict[int, dict]) -> dict[str, dict[int, Any]]:
             if len({repr(f.get(k)) for f in flat.values()}) > 1}
 
 
+def as_categories(df: pd.DataFrame) -> pd.DataFrame:
+    """A job's text columns (method, learner, phase, ...: a few values over many rows) as categoricals:
+    a byte a row instead of the text (100 runs of the paper: 3 million rows, 0.7 GB as text)."""
+    for c in df.columns:
+        if pd.api.types.is_string_dtype(df[c]) or df[c].dtype == object:
+            df[c] = df[c].astype("category")
+    return df
+
+
+def concat_categories(tables: list[pd.DataFrame]) -> pd.DataFrame:
+    """The jobs' tables as one, each categorical column over the union of the jobs' values (in the
+    order they first appear), so the rows stay categorical instead of turning back into text."""
+    for c in dict.fromkeys(c for t in tables for c in t.columns):
+        parts = [t[c] for t in tables if c in t.columns]
+        if not all(isinstance(x.dtype, pd.CategoricalDtype) for x in parts):
+            continue
+        union = pd.unique(pd.Series([v for x in parts for v in x.cat.categories], dtype=object))
+        for t in tables:
+            if c in t.columns:
+                t[c] = t[c].cat.set_categories(union)
+    return pd.concat(tables, ignore_index=True)
+
+
 def job_dirs(sweep_dir: Path) -> list[Path]:
     """Job folders of a sweep (Hydra numbers them 0, 1, ...), in job order."""
     dirs = [p for p in Path(sweep_dir).iterdir() if p.is_dir() and p.name.isdigit()]
@@ -121,7 +144,7 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
                 if wrong:
                     raise ResultFileError(wrong)
                 df.insert(0, "job", int(d.name))
-                tables.append(df)
+                tables.append(as_categories(df))
                 configs[int(d.name)] = table_meta(d / "episodes.parquet").get("config") or {}
             except (ResultFileError, FileNotFoundError) as e:
                 row.update(status="failed", error=str(e))
@@ -149,7 +172,8 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
         for name in SWEEP_TABLES:  # checked above: written by a collection
             (sweep_dir / name).unlink(missing_ok=True)
     if tables:
-        episodes = pd.concat(tables, ignore_index=True)
+        episodes = concat_categories(tables)
+        tables.clear()  # the rows are held once from here on
         for c in ("termination",):
             episodes[c] = episodes[c].astype(str)
         save_table(sweep_dir / "episodes.parquet", episodes, {"collected": True}, csv=True)
@@ -158,7 +182,7 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
 
         report(episodes, sweep_dir, figures=figures)  # Table 2 and the summary even without figures
     if "objective" in jobs_df:
-        write_study(sweep_dir, jobs_df, list(swept), pd.concat(tables, ignore_index=True) if tables else None)
+        write_study(sweep_dir, jobs_df, list(swept), episodes if summary.get("rows") else None)
     log.info("collected %s: %d jobs ok, %d failed or unfinished", sweep_dir, summary["ok"], len(failed))
     return summary
 

@@ -9,6 +9,7 @@ Nothing is ever unpickled: a policy holding an object array is refused before it
 """
 from __future__ import annotations
 
+import contextlib
 import errno
 import hashlib
 import io
@@ -41,6 +42,15 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
 
     An OSError (disk full, a read-only folder) names ``path``, whichever call raised it.
     """
+    with atomic_writer(path) as f:
+        f.write(data)
+
+
+@contextlib.contextmanager
+def atomic_writer(path: Path):
+    """A binary file to write ``path`` through: a temporary file beside it, renamed into place when
+    the block ends without an error (and removed when it does not). For files too large to build
+    in memory first; an OSError names ``path``."""
     path = Path(path)
     tmp = None
     try:
@@ -48,7 +58,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         os.fchmod(fd, 0o666 & ~UMASK)  # mkstemp's 0600 would hide results from a cluster's other users
         with os.fdopen(fd, "wb") as f:
-            f.write(data)
+            yield f
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -167,6 +177,10 @@ def load_policy(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
 
 # -- tables (parquet) -----------------------------------------------------------------------------
 
+ROW_GROUP_ROWS = 65536
+CSV_CHUNK_ROWS = 100_000
+
+
 def save_table(path: Path, df: pd.DataFrame, meta: dict[str, Any] | None = None, csv: bool = False) -> None:
     """A tidy table as parquet (header with schema version and config in its metadata), optionally also csv."""
     import pyarrow as pa
@@ -178,10 +192,13 @@ def save_table(path: Path, df: pd.DataFrame, meta: dict[str, Any] | None = None,
     table = table.replace_schema_metadata({**(table.schema.metadata or {}),
                                            b"dribble": json.dumps(header, default=str).encode()})
     buf = pa.BufferOutputStream()
-    pq.write_table(table, buf, write_page_checksum=True)
+    # row groups of 64k rows: the writer encodes a row group in memory, and one of 3.4 million rows
+    # (a 100-run paper sweep) cost more than the table itself
+    pq.write_table(table, buf, write_page_checksum=True, row_group_size=ROW_GROUP_ROWS)
     atomic_write_bytes(path, buf.getvalue().to_pybytes())
-    if csv:
-        atomic_write_text(Path(path).with_suffix(".csv"), df.to_csv(index=False))
+    if csv:  # streamed in chunks: 100 runs of the paper are 800 MB of text, twice that as one string
+        with atomic_writer(Path(path).with_suffix(".csv")) as f:
+            df.to_csv(f, index=False, chunksize=CSV_CHUNK_ROWS)
 
 
 def _schema_digest(table) -> str:
