@@ -92,8 +92,9 @@ def bench_case(name: str, full_rates: dict[str, float]) -> str:
             f"full run eager {full_rate:10,.0f} steps/s ({full_steps:,} steps)")
     if "trace_update" in cfg.learner and cfg.simulator.name == "kinematic":
         lazy_steps, lazy_s = full_run(compose([*overrides, "learner.trace_update=lazy"]))
-        full_rates[name + "_lazy"] = lazy_steps / lazy_s
-        line += f"  lazy {lazy_steps / lazy_s:10,.0f} steps/s ({lazy_steps:,} steps, {full_s / lazy_s:4.2f}x)"
+        full_rates[name + "_lazy"] = lazy_steps / lazy_s  # the rates' ratio: with RBF the runs' steps differ
+        lazy_rate = lazy_steps / lazy_s
+        line += f"  lazy {lazy_rate:10,.0f} steps/s ({lazy_steps:,} steps, {lazy_rate / full_rate:4.2f}x)"
     return line + f"  peak {peak_mb():6.0f} MB"
 
 
