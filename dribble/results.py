@@ -13,6 +13,7 @@ import contextlib
 import errno
 import hashlib
 import io
+import itertools
 import json
 import os
 import tempfile
@@ -181,24 +182,60 @@ ROW_GROUP_ROWS = 65536
 CSV_CHUNK_ROWS = 100_000
 
 
-def save_table(path: Path, df: pd.DataFrame, meta: dict[str, Any] | None = None, csv: bool = False) -> None:
-    """A tidy table as parquet (header with schema version and config in its metadata), optionally also csv."""
+def save_table(path: Path, df: pd.DataFrame, meta: dict[str, Any] | None = None, csv: bool = False,
+               text: tuple[str, ...] = ()) -> None:
+    """A tidy table as parquet (header with schema version and config in its metadata), optionally also csv.
+
+    ``text`` names categorical columns that are written as text: a job holds its shared columns as
+    categories (a byte a row instead of a string), and its file has them as the strings they are.
+    The table goes to the file one row group at a time, never whole and never through a buffer."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = pa.Table.from_pandas(df, preserve_index=False)
+    groups = _row_groups(df, text)
+    first = next(groups)
     header = {"kind": TABLE_KIND, "schema_version": SCHEMA_VERSION, **(meta or {}),
-              "columns": list(table.column_names), "rows": table.num_rows, "schema_sha256": _schema_digest(table)}
-    table = table.replace_schema_metadata({**(table.schema.metadata or {}),
-                                           b"dribble": json.dumps(header, default=str).encode()})
-    buf = pa.BufferOutputStream()
-    # row groups of 64k rows: the writer encodes a row group in memory, and one of 3.4 million rows
-    # (a 100-run paper sweep) cost more than the table itself
-    pq.write_table(table, buf, write_page_checksum=True, row_group_size=ROW_GROUP_ROWS)
-    atomic_write_bytes(path, buf.getvalue().to_pybytes())
+              "columns": list(first.column_names), "rows": len(df), "schema_sha256": _schema_digest(first)}
+    schema = first.schema.with_metadata({**(first.schema.metadata or {}),
+                                         b"dribble": json.dumps(header, default=str).encode()})
+    with atomic_writer(path) as f, pq.ParquetWriter(f, schema, write_page_checksum=True,
+                                                      memory_pool=pa.system_memory_pool()) as writer:
+        for group in itertools.chain([first], groups):
+            writer.write_table(group.replace_schema_metadata(schema.metadata))
+            pa.default_memory_pool().release_unused()  # its allocator keeps freed pages: a row group's, over and over
     if csv:  # streamed in chunks: 100 runs of the paper are 800 MB of text, twice that as one string
         with atomic_writer(Path(path).with_suffix(".csv")) as f:
             df.to_csv(f, index=False, chunksize=CSV_CHUNK_ROWS)
+
+
+def _row_groups(df: pd.DataFrame, text: tuple[str, ...]):
+    """``df`` as arrow tables of :data:`ROW_GROUP_ROWS` rows (at least one table), typed as the whole
+    frame is (a slice's column of None alone would be typed null): the writer encodes a row group in
+    memory, and one of 3.4 million rows (a 100-run paper sweep) cost more than the table itself.
+    The ``text`` columns are decoded from their categories by arrow, not through a Python string a
+    row, and typed and described (pandas' metadata) as text columns."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    whole = pa.Schema.from_pandas(df, preserve_index=False)
+    schema, pool = whole, pa.system_memory_pool()  # malloc's: it returns a row group's strings once freed
+    if text:
+        as_text = pa.Schema.from_pandas(df[list(text)].iloc[:1].astype({c: pd.Series([""]).dtype for c in text}),
+                                        preserve_index=False)
+        schema = pa.schema([as_text.field(f.name) if f.name in text else f for f in whole],
+                           metadata=_described_as(whole.metadata, as_text.metadata))
+    for start in range(0, max(len(df), 1), ROW_GROUP_ROWS):
+        part = pa.Table.from_pandas(df.iloc[start:start + ROW_GROUP_ROWS], preserve_index=False, schema=whole)
+        yield pa.Table.from_arrays([pc.cast(part.column(f.name), f.type, memory_pool=pool) if f.name in text
+                                    else part.column(f.name) for f in schema], schema=schema)
+
+
+def _described_as(metadata: dict, other: dict) -> dict:
+    """Schema metadata whose pandas description of each column ``other`` describes is ``other``'s."""
+    pandas, columns = json.loads(metadata[b"pandas"]), json.loads(other[b"pandas"])["columns"]
+    by_name = {c["name"]: c for c in columns}
+    pandas["columns"] = [by_name.get(c["name"], c) for c in pandas["columns"]]
+    return {**metadata, b"pandas": json.dumps(pandas).encode()}
 
 
 def _schema_digest(table) -> str:

@@ -68,6 +68,37 @@ def test_table_round_trip_with_header(table):
     assert meta["rows"] == len(TABLE) and meta["columns"] == list(TABLE.columns)
 
 
+def one_write(path: Path, df: pd.DataFrame, header: dict) -> bytes:
+    """The table as one pyarrow write of the whole frame: what the row-group-wise writer must equal."""
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    header = {**header, "columns": list(table.column_names), "rows": table.num_rows,
+              "schema_sha256": results._schema_digest(table)}
+    table = table.replace_schema_metadata({**table.schema.metadata, b"dribble": json.dumps(header).encode()})
+    pq.write_table(table, path, write_page_checksum=True, row_group_size=results.ROW_GROUP_ROWS)
+    return path.read_bytes()
+
+
+def test_a_table_written_row_group_by_row_group_is_one_write_of_it(tmp_path):
+    """Three row groups; a column None in all of the first (a slice alone would type it null)."""
+    n = 2 * results.ROW_GROUP_ROWS + 10
+    rng = np.random.default_rng(4)
+    df = pd.DataFrame({"method": "DL zeros", "run": np.repeat(np.arange(3), [n - 20, 10, 10]),
+                       "late": pd.Series([None] * (n - 5) + ["x"] * 5, dtype=object), "t_dp": rng.random(n),
+                       "termination": pd.Categorical(rng.choice(["goal", "ball_lost"], n))})
+    header = {"kind": TABLE_KIND, "schema_version": SCHEMA_VERSION, "job": 1}
+    save_table(tmp_path / "rows.parquet", df, {"job": 1})
+    assert pq.ParquetFile(tmp_path / "rows.parquet").metadata.num_row_groups == 3
+    assert (tmp_path / "rows.parquet").read_bytes() == one_write(tmp_path / "one.parquet", df, header)
+    loaded = load_table(tmp_path / "rows.parquet")
+    pd.testing.assert_frame_equal(loaded.drop(columns="late"), df.drop(columns="late"))
+    assert loaded["late"].iloc[:n - 5].isna().all() and loaded["late"].iloc[n - 5:].tolist() == ["x"] * 5
+
+    # held as categories, written as text: the same file as the text columns give
+    held = df.astype({"method": "category"})
+    save_table(tmp_path / "held.parquet", held, {"job": 1}, text=("method",))
+    assert (tmp_path / "held.parquet").read_bytes() == (tmp_path / "one.parquet").read_bytes()
+
+
 def test_a_job_writes_its_config_into_policies_and_tables(compose_config, tmp_path):
     cfg = compose_config("learner.episodes=2", "runs=1", "figures=false", f"store={tmp_path / 'store'}")
     Job(cfg, tmp_path / "job").run()
