@@ -84,8 +84,26 @@ def task(cfg: DictConfig) -> dict:
 
     Progress.live = not multirun or hc.launcher._target_.endswith("BasicLauncher")
     job_num = hc.job.num if multirun else None
-    with locked(job_dir, "job folder"):
-        return _locked_task(cfg, job_dir, job_num, multirun, overrides)
+    try:
+        with locked(job_dir, "job folder"):
+            return _locked_task(cfg, job_dir, job_num, multirun, overrides)
+    finally:
+        _release_memory()
+
+
+def _release_memory() -> None:
+    """Give what a finished job freed back to the system: a launcher's worker runs job after job, and
+    its allocators (malloc's, arrow's) otherwise keep every job's largest heap as the next one's start."""
+    import ctypes
+    import gc
+
+    gc.collect()
+    if "pyarrow" in sys.modules:
+        sys.modules["pyarrow"].default_memory_pool().release_unused()
+    try:
+        ctypes.CDLL(None).malloc_trim(0)  # glibc; other C libraries have no such call
+    except (AttributeError, OSError):
+        pass
 
 
 def _locked_task(cfg: DictConfig, job_dir: Path, job_num, multirun: bool, overrides) -> dict:

@@ -27,7 +27,7 @@ from omegaconf import DictConfig, OmegaConf
 from . import __version__
 from .config import ConfigError, summarize
 from .fingerprint import code_fingerprint
-from .measures import best_run_score, episode_measures, final_window, learning_summary
+from .measures import CATEGORICAL_MEASURES, best_run_score, episode_measures, final_window, learning_summary
 from .schedules import epsilon
 from .results import (ResultFileError, atomic_write_bytes, atomic_write_text, file_digest, load_policy, read_json,
                       policy_bytes, save_table, write_json)
@@ -323,12 +323,22 @@ class Job:
         del measures
         for k in reversed(list(columns[0])):
             values = [c[k] for c in columns]
-            if all(v == values[0] and type(v) is type(values[0]) for v in values):
+            if all(isinstance(v, str) for v in values):  # a byte a row, not a string (written as text: text_columns)
+                categories = list(dict.fromkeys(values))
+                codes = np.repeat(np.array([categories.index(v) for v in values], dtype=np.int32), lengths)
+                df.insert(0, k, pd.Categorical.from_codes(codes, categories))
+            elif all(v == values[0] and type(v) is type(values[0]) for v in values):
                 df.insert(0, k, values[0])
             else:  # as a scalar column of each run's own frame would be, then concatenated
                 df.insert(0, k, pd.concat([pd.Series(v, index=range(n)) for v, n in zip(values, lengths)],
                                           ignore_index=True))
         return df
+
+    @staticmethod
+    def text_columns(df: pd.DataFrame) -> tuple[str, ...]:
+        """The shared columns :meth:`tables` holds as categories, which the job's file has as text."""
+        return tuple(c for c in df.columns
+                     if c not in CATEGORICAL_MEASURES and isinstance(df[c].dtype, pd.CategoricalDtype))
 
     # -- training --------------------------------------------------------------------------
     def train_run(self, run: int) -> np.ndarray:
@@ -471,7 +481,8 @@ class Job:
         del parts
         key = job_key(cfg)
         save_table(self.dir / "episodes.parquet", episodes, {"config": OmegaConf.to_container(cfg, resolve=True),
-                                                             "key": key, "job": self.job_num})
+                                                             "key": key, "job": self.job_num},
+                   text=self.text_columns(episodes))
         # the trained runs' policies (a given evaluate.policy stays where it is; its sha256 is in the key)
         written = ["episodes.parquet", *(f"policies/run_{r}.{ext}" for r in scores for ext in ("npz", "yaml"))]
         rows, steps = len(episodes), int(episodes["steps"].sum()) if len(episodes) else 0
@@ -506,11 +517,13 @@ CURVE_COLUMNS = ["method", "run", "phase", "episode", "t_dp", "pct_t_fs"]  # wha
 
 def _final_values(episodes: pd.DataFrame, learner_cfg) -> dict[str, float]:
     """Final-window means of the training measures (a tracker's summary of the job)."""
-    train = episodes[episodes["phase"] == "train"] if len(episodes) else episodes
-    if not len(train):
+    measures = ["t_dp", "pct_t_fs", "fitness"]
+    if not len(episodes):
         return {}
-    late = train[train["episode"] >= final_window(int(learner_cfg.episodes))[0]]
-    return {m: float(late[m].mean()) for m in ("t_dp", "pct_t_fs", "fitness")}
+    late = (episodes["phase"] == "train") & (episodes["episode"] >= final_window(int(learner_cfg.episodes))[0])
+    if not late.any():
+        return {}
+    return {m: float(v) for m, v in episodes.loc[late, measures].mean().items()}  # the rows' measures alone
 
 
 def describe_learning(learning: dict) -> str:

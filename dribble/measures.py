@@ -19,6 +19,9 @@ def fitness(t_dp, pct_t_fs, t_dp_max: float):
     return 0.5 * ((1.0 - np.asarray(t_dp) / t_dp_max) + np.asarray(pct_t_fs) / 100.0)
 
 
+CATEGORICAL_MEASURES = ("termination",)  # the measures that are categories by meaning (a closed set)
+
+
 def episode_measures(stats: np.ndarray, dt: float, report_speedup: float, t_dp_max: float) -> pd.DataFrame:
     """One row per episode: t_DP (s), %t_FS (ground truth), mean reward per agent, F, steps, reason."""
     steps = stats[:, STEPS]
