@@ -55,7 +55,7 @@ class TensorBoardLogger(Logger):
             from tensorboardX.proto import event_pb2, summary_pb2
             from tensorboardX.record_writer import RecordWriter
         except ImportError:
-            raise ConfigError("logger", "tensorboard", "tensorboardX installed (pip install 'dribble[tracking]')") \
+            raise ConfigError("logger", "tensorboard", "tensorboardX installed (pip install 'dribble-rl[tracking]')") \
                 from None
         import socket
         import time
@@ -107,7 +107,7 @@ class MLflowLogger(Logger):
         try:
             import mlflow
         except ImportError:
-            raise ConfigError("logger", "mlflow", "mlflow installed (pip install 'dribble[tracking]')") from None
+            raise ConfigError("logger", "mlflow", "mlflow installed (pip install 'dribble-rl[tracking]')") from None
         self.mlflow = mlflow
         self.root = root = (Path(out) if out else (sweep_dir or Path(job_dir))).resolve()
         root.mkdir(parents=True, exist_ok=True)

@@ -2,6 +2,6 @@
 # SWEEP_DIR/mlruns. One MLflow run per job, nested under one run of the sweep: the flattened config as
 # params, the per-episode measures averaged over the job's runs (train/MEASURE) and its test episodes
 # (test/MEASURE) as metrics, the job's tables and figures as artifacts.
-#   pip install 'dribble[tracking]'; dribble -m logger=mlflow ...; MLFLOW_ALLOW_FILE_STORE=true mlflow ui --backend-store-uri SWEEP_DIR/mlruns
+#   pip install 'dribble-rl[tracking]'; dribble -m logger=mlflow ...; MLFLOW_ALLOW_FILE_STORE=true mlflow ui --backend-store-uri SWEEP_DIR/mlruns
 name: mlflow
 dir: null
