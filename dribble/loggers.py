@@ -7,14 +7,23 @@ once it is done), never a step: the compiled episodes run exactly as without it.
 - tensorboard: ``tensorboardX.SummaryWriter`` event files under ``JOB_DIR/tensorboard`` (no torch):
   scalars ``PHASE/run_R/MEASURE`` per episode (the episode is the step), eps and beta of the training
   schedule, and the flattened config as hparams;
-- mlflow: MLflow's local file store, no server: ``SWEEP_OR_JOB_DIR/mlruns``; one MLflow run per job (its
-  flattened config as params, the per-episode measures averaged over its runs and those of its test as
-  metrics ``train/MEASURE``, ``test/MEASURE``, the job's tables and figures as artifacts), nested under
-  one run of the sweep.
+- mlflow: MLflow's local file store, no server: ``SWEEP_OR_JOB_DIR/mlruns``, written in its own layout
+  and formats without importing MLflow; one MLflow run per job (its flattened config as params, the
+  per-episode measures averaged over its runs and those of its test as metrics ``train/MEASURE``,
+  ``test/MEASURE``, the job's tables and figures as artifacts), nested under one run of the sweep.
 """
 from __future__ import annotations
 
+import contextlib
+import importlib.util
 import os
+import posixpath
+import random
+import re
+import shutil
+import sys
+import time
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -58,7 +67,6 @@ class TensorBoardLogger(Logger):
             raise ConfigError("logger", "tensorboard", "tensorboardX installed (pip install 'dribble-rl[tracking]')") \
                 from None
         import socket
-        import time
 
         self.event, self.summary, self.time = event_pb2.Event, summary_pb2.Summary, time.time
         self.dir = Path(out) if out else Path(job_dir) / "tensorboard"
@@ -90,65 +98,134 @@ class TensorBoardLogger(Logger):
 
 
 class MLflowLogger(Logger):
-    """One MLflow run per job in a local file store (no server, no database), nested under one run of
-    the sweep. Metrics are the per-episode measures averaged over the job's runs (``train/MEASURE``;
+    """One MLflow run per job in MLflow's local file store (no server, no database), nested under one run
+    of the sweep. Metrics are the per-episode measures averaged over the job's runs (``train/MEASURE``;
     each run's own rows are in the ``episodes.parquet`` artifact) and the test protocol's episodes
     (``test/MEASURE``).
 
-    MLflow's client makes the experiment, the runs, their params, tags and artifacts. The metric
-    histories are written straight into the file store's text files, one append per metric, in the
-    lines its own writer appends (``TIMESTAMP VALUE STEP``) and its reader parses: the file store
-    resolves the run's folder and opens the file again for every value (``log_batch`` included),
-    about 60 us a value, 0.7 s a job of the paper's profile. A store that is not laid out as the file
-    store's gets the client's ``log_batch``."""
+    The store is written here without importing MLflow (its import, once a process, pulls in a web
+    framework and modules a job never uses), in the layout and formats its ``FileStore`` writes and
+    reads (``mlflow/store/tracking/file_store.py``):
+
+    - ``mlruns/0`` (the ``Default`` experiment) and ``mlruns/.trash``, as the store makes a missing root;
+    - ``mlruns/EXPERIMENT/meta.yaml``: the experiment named ``experiment_name``, made with an 18-digit id
+      when the store has none of that name;
+    - ``mlruns/EXPERIMENT/RUN/``: ``meta.yaml`` (the run's status, times and artifact URI), ``params/KEY``
+      and ``tags/KEY`` (a file a key, the value its text), ``metrics/KEY`` (a line ``TIMESTAMP VALUE
+      STEP`` a value: timestamp 0, the episode as the step), ``artifacts/`` (copies of the job's files).
+
+    Jobs in other processes share the store: the root, the experiment and the sweep's run are made under
+    a lock; a new folder appears whole (built beside the store, then renamed into it) and a ``meta.yaml``
+    is replaced in one rename, so a reader never sees half of either."""
 
     def __init__(self, cfg: dict, job_dir: Path, out: Any, sweep_dir: Path | None):
-        os.environ.setdefault("MLFLOW_ALLOW_FILE_STORE", "true")  # MLflow's own local store, kept for this use
-        try:
-            import mlflow
-        except ImportError:
-            raise ConfigError("logger", "mlflow", "mlflow installed (pip install 'dribble-rl[tracking]')") from None
-        self.mlflow = mlflow
+        if importlib.util.find_spec("mlflow") is None:  # what reads the store back; not imported here
+            raise ConfigError("logger", "mlflow", "mlflow installed (pip install 'dribble-rl[tracking]')")
         self.root = root = (Path(out) if out else (sweep_dir or Path(job_dir))).resolve()
+        self.mlruns = root / "mlruns"
         root.mkdir(parents=True, exist_ok=True)
-        self.client = mlflow.tracking.MlflowClient(tracking_uri=(root / "mlruns").as_uri())
-        name = str(cfg.get("experiment_name", "default"))
-        with self._store():  # the jobs of a sweep share the experiment and the sweep's run
-            experiment = self.client.get_experiment_by_name(name)
-            self.experiment_id = experiment.experiment_id if experiment else self.client.create_experiment(name)
-            tags = {"mlflow.runName": Path(job_dir).name}
+        self.context = _context_tags()
+        name, params = _experiment_name(cfg), _params(cfg)  # checked before anything is written
+        tags = {**self.context, "mlflow.runName": Path(job_dir).name}
+        with self._store():  # the jobs of a sweep share the root, the experiment and the sweep's run
+            self._open_root()
+            self.experiment_id, self.artifact_location = self._experiment(name)
             if sweep_dir:
                 tags["mlflow.parentRunId"] = self._sweep_run(Path(sweep_dir))
-        self.run_id = self.client.create_run(self.experiment_id, tags=tags).info.run_id
-        self.run_dir = self._file_store_run_dir()
-        params = [mlflow.entities.Param(k[:250], str(v)[:500]) for k, v in flatten(cfg).items() if k != "store"]
-        for i in range(0, len(params), 100):
-            self.client.log_batch(self.run_id, params=params[i:i + 100])
+        location = _local_path(self.artifact_location)  # checked before the run is made
+        self.meta = self._create_run(tags, params)
+        self.run_id = self.meta["run_id"]
+        self.run_dir = self.mlruns / self.experiment_id / self.run_id
+        self.artifacts = location / self.run_id / "artifacts"  # the run's artifact_uri
         self.train: list[pd.DataFrame] = []
 
+    @contextlib.contextmanager
     def _store(self):
         """An exclusive, waiting lock on the store's shared entries (fcntl, beside it)."""
-        import contextlib
         import fcntl
 
-        @contextlib.contextmanager
-        def held():
-            with open(self.root / "mlruns.lock", "a") as f:
-                fcntl.flock(f, fcntl.LOCK_EX)
-                try:
-                    yield
-                finally:
-                    fcntl.flock(f, fcntl.LOCK_UN)
-        return held()
+        with open(self.root / "mlruns.lock", "a") as f:
+            fcntl.flock(f, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(f, fcntl.LOCK_UN)
+
+    @contextlib.contextmanager
+    def _new_folder(self, dest: Path):
+        """A folder of the store that appears whole: built beside the store, then renamed into it."""
+        tmp = self.root / f".mlruns-{uuid.uuid4().hex}"
+        tmp.mkdir()
+        try:
+            yield tmp
+            os.rename(tmp, dest)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+
+    def _open_root(self) -> None:
+        """The store's root as FileStore makes a missing one: the default experiment ``0`` (where
+        ``mlflow.start_run`` and ``mlflow.search_runs`` look without an experiment) and ``.trash``."""
+        if self.mlruns.is_dir():
+            return
+        with self._new_folder(self.mlruns) as tmp:
+            (tmp / "0").mkdir()
+            _write_yaml(tmp / "0" / "meta.yaml", self._experiment_meta("0", "Default"))
+            (tmp / ".trash").mkdir()
+
+    def _experiment_meta(self, experiment_id: str, name: str) -> dict:
+        """An experiment's ``meta.yaml``: ``dict(Experiment)`` without its tags, as FileStore writes it."""
+        now = _millis()
+        return {"artifact_location": f"{self.mlruns.as_uri()}/{experiment_id}", "creation_time": now,
+                "effective_trace_archival_retention": None, "experiment_id": experiment_id,
+                "last_update_time": now, "lifecycle_stage": "active", "name": name, "trace_location": None,
+                "workspace": "default"}
+
+    def _experiment(self, name: str) -> tuple[str, str]:
+        """The id and artifact location of the experiment named ``name``, made when the store has none."""
+        for meta in self._experiments():
+            if meta.get("name") == name:
+                if meta.get("lifecycle_stage") != "active":
+                    raise ConfigError("experiment_name", name, f"an experiment not deleted in {self.mlruns} "
+                                                               "(restore it, or remove it from .trash)")
+                return str(meta["experiment_id"]), meta["artifact_location"]
+        experiment_id = _experiment_id()
+        meta = self._experiment_meta(experiment_id, name)
+        with self._new_folder(self.mlruns / experiment_id) as tmp:
+            _write_yaml(tmp / "meta.yaml", meta)
+        return experiment_id, meta["artifact_location"]
+
+    def _experiments(self):
+        """The ``meta.yaml`` of each experiment in the store, active (a folder of it) or deleted (in .trash)."""
+        for path in (*self.mlruns.glob("*/meta.yaml"), *(self.mlruns / ".trash").glob("*/meta.yaml")):
+            yield _read_yaml(path) or {}
 
     def _sweep_run(self, sweep_dir: Path) -> str:
         """The sweep's run, shared by its jobs: its id is kept beside the store."""
         marker = self.root / "mlflow_sweep_run"
         if marker.exists():
             return marker.read_text().strip()
-        run = self.client.create_run(self.experiment_id, tags={"mlflow.runName": sweep_dir.name})
-        marker.write_text(run.info.run_id)
-        return run.info.run_id
+        run_id = self._create_run({**self.context, "mlflow.runName": sweep_dir.name}, {})["run_id"]
+        marker.write_text(run_id)
+        return run_id
+
+    def _create_run(self, tags: dict[str, str], params: dict[str, str]) -> dict:
+        """A new RUNNING run of the experiment, whole: the run's ``meta.yaml`` (``RunInfo`` as FileStore
+        persists it; the user is the ``mlflow.user`` tag, as MlflowClient.create_run takes it), the
+        folders its reader requires, the params and tags."""
+        run_id = uuid.uuid4().hex
+        meta = {"artifact_uri": f"{self.artifact_location.rstrip('/')}/{run_id}/artifacts", "end_time": None,
+                "entry_point_name": "", "experiment_id": self.experiment_id, "lifecycle_stage": "active",
+                "run_id": run_id, "run_name": tags["mlflow.runName"], "source_name": "", "source_type": _LOCAL,
+                "source_version": "", "start_time": _millis(), "status": _RUNNING, "tags": [],
+                "user_id": tags["mlflow.user"]}
+        with self._new_folder(self.mlruns / self.experiment_id / run_id) as tmp:
+            for folder in ("metrics", "params", "artifacts"):
+                (tmp / folder).mkdir()
+            _write_values(tmp / "params", params)
+            _write_values(tmp / "tags", tags)
+            _write_yaml(tmp / "meta.yaml", meta)
+        return meta
 
     def log_run(self, table, schedule=None):
         if (table["phase"] == "train").all():
@@ -156,36 +233,121 @@ class MLflowLogger(Logger):
             return
         self._log_series(table, "test")
 
-    def _file_store_run_dir(self) -> Path | None:
-        """The run's folder in MLflow's file store (``mlruns/EXPERIMENT/RUN`` holding ``meta.yaml`` and
-        ``metrics/``), or None when the store is not laid out so."""
-        run_dir = self.root / "mlruns" / str(self.experiment_id) / self.run_id
-        return run_dir if (run_dir / "meta.yaml").is_file() and (run_dir / "metrics").is_dir() else None
-
     def _log_series(self, rows: pd.DataFrame, phase: str) -> None:
-        """The measures of ``rows`` as metrics ``PHASE/MEASURE``, the episode as the step, timestamp 0."""
+        """The measures of ``rows`` as metrics ``PHASE/MEASURE``, the episode as the step, timestamp 0:
+        one append a metric of the lines FileStore appends (``f"{timestamp} {value} {step}"``), which
+        reopens the file for every value."""
         steps = rows["episode"].to_numpy(dtype=np.int64).tolist()
-        series = {f"{phase}/{m}": rows[m].to_numpy(dtype=float).tolist() for m in MEASURES}
-        if self.run_dir is None:
-            Metric = self.mlflow.entities.Metric
-            metrics = [Metric(key, v, 0, s) for key, values in series.items() for s, v in zip(steps, values)]
-            for i in range(0, len(metrics), 1000):
-                self.client.log_batch(self.run_id, metrics=metrics[i:i + 1000])
-            return
-        for key, values in series.items():  # the file store's line: f"{timestamp} {value} {step}"
-            path = self.run_dir / "metrics" / key
+        for m in MEASURES:
+            path = self.run_dir / "metrics" / phase / m
             path.parent.mkdir(parents=True, exist_ok=True)
             with open(path, "a") as f:
-                f.write("".join(f"0 {v} {s}\n" for v, s in zip(values, steps)))
+                f.write("".join(f"0 {v} {s}\n" for v, s in zip(rows[m].to_numpy(dtype=float).tolist(), steps)))
 
     def finish(self, record, files):
         if self.train:
             mean = pd.concat(self.train).groupby("episode", sort=True)[list(MEASURES)].mean().reset_index()
             self._log_series(mean, "train")
-        for path in files:
-            if Path(path).exists():
-                self.client.log_artifact(self.run_id, str(path))
-        self.client.set_terminated(self.run_id)
+        self.artifacts.mkdir(parents=True, exist_ok=True)
+        for path in map(Path, files):
+            if path.exists():
+                _copy_artifact(path, self.artifacts)
+        self.meta.update(status=_FINISHED, end_time=_millis())  # what MlflowClient.set_terminated writes
+        _write_yaml(self.run_dir / "meta.yaml", self.meta)
+
+
+_RUNNING, _FINISHED = 1, 3  # mlflow.entities.RunStatus: a run's meta.yaml holds the integer
+_LOCAL = 4  # mlflow.entities.SourceType.LOCAL: the source_type FileStore writes for every run
+_NAME = re.compile(r"[/\w.\- :]*")  # the characters of a name the store's reader accepts (mlflow.utils.validation)
+
+
+def _millis() -> int:
+    return int(time.time() * 1000)
+
+
+def _experiment_id() -> str:
+    """A new experiment's id as MLflow makes it (``name_utils._generate_unique_integer_id``): the last
+    18 digits of a uuid4, a random digit appended for each leading zero (dropped by ``int``)."""
+    digits = str(uuid.uuid4().int)[-18:]
+    zeros = len(digits) - len(digits.lstrip("0"))
+    return str(int(digits + "".join(str(random.randint(0, 9)) for _ in range(zeros))))
+
+
+def _context_tags() -> dict[str, str]:
+    """The tags ``mlflow.start_run`` adds from its default context (user, entry point, source type); not
+    the git context's, which reads the repository with GitPython."""
+    import getpass
+
+    try:
+        user = getpass.getuser()
+    except (KeyError, OSError):  # no login name and no passwd entry
+        user = "unknown"
+    return {"mlflow.user": user, "mlflow.source.name": sys.argv[0] if sys.argv and sys.argv[0] else "<console>",
+            "mlflow.source.type": "LOCAL"}
+
+
+def _experiment_name(cfg: dict) -> str:
+    name = str(cfg.get("experiment_name", "default"))
+    if not name.strip() or len(name) > 500:
+        raise ConfigError("experiment_name", name, "an MLflow experiment name: not blank, at most 500 characters")
+    return name
+
+
+def _params(cfg: dict) -> dict[str, str]:
+    """The flattened config as params (key[:250], str(value)[:500], ``store`` left out); a key the
+    store's reader would refuse (it then fails on the whole run) is refused here."""
+    params = {k[:250]: str(v)[:500] for k, v in flatten(cfg).items() if k != "store"}
+    for key, value in params.items():
+        norm = posixpath.normpath(key)
+        if not _NAME.fullmatch(key) or norm != key or norm == "." or norm.startswith(("..", "/")):
+            raise ConfigError(key, value, "a key MLflow takes as a param name: letters, digits, _ - . : / and "
+                                          "spaces, a relative path without empty, '.' or '..' parts")
+    return params
+
+
+def _write_values(folder: Path, values: dict[str, str]) -> None:
+    """Params or tags: a file a key (a key's '/' a subfolder), its text the value, no newline."""
+    for key, value in values.items():
+        path = folder / key
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "w", encoding="utf-8", newline="") as f:
+            f.write(value)
+
+
+def _write_yaml(path: Path, data: dict) -> None:
+    """``data`` as MLflow's ``write_yaml`` dumps it, replacing ``path`` in one rename."""
+    import yaml
+
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}")
+    with open(tmp, "w", encoding="utf-8", newline="") as f:
+        yaml.dump(data, f, default_flow_style=False, allow_unicode=True, sort_keys=True,
+                  Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper))
+    os.replace(tmp, path)
+
+
+def _read_yaml(path: Path) -> Any:
+    import yaml
+
+    with open(path, encoding="utf-8") as f:
+        return yaml.load(f, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+
+
+def _local_path(uri: str) -> Path:
+    """The folder of a ``file:`` URI (as MLflow's ``local_file_uri_to_path`` reads it on POSIX)."""
+    from urllib.parse import unquote, urlparse
+
+    parsed = urlparse(uri)
+    if parsed.scheme not in ("", "file"):
+        raise ConfigError("logger", "mlflow", f"an experiment keeping its artifacts in local files, not at {uri}")
+    return Path(unquote(parsed.path))
+
+
+def _copy_artifact(src: Path, folder: Path) -> None:
+    """``src`` into ``folder`` as MLflow's local artifact repository logs a file: its bytes and stat
+    (mode, times) into a hidden file, renamed over the name (its listing hides the prefix)."""
+    tmp = folder / f".artifact.uploading.{uuid.uuid4().hex}"
+    shutil.copy2(src, tmp)
+    os.replace(tmp, folder / src.name)
 
 
 def make_logger(cfg, job_dir: Path, sweep_dir: Path | None) -> Logger:
@@ -199,7 +361,6 @@ def make_logger(cfg, job_dir: Path, sweep_dir: Path | None) -> Logger:
     if name == "csv":
         return Logger()
     plain = OmegaConf.to_container(cfg, resolve=False)
-    os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
     if name == "tensorboard":
         return TensorBoardLogger(plain, job_dir, node.get("dir"))
     return MLflowLogger(plain, job_dir, node.get("dir"), sweep_dir)

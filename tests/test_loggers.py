@@ -1,6 +1,8 @@
 """logger=tensorboard and logger=mlflow write what episodes.parquet holds, read back by each library."""
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -63,48 +65,125 @@ def test_mlflow_runs_of_a_sweep_are_nested_and_hold_every_episode(tmp_path):
         assert {"episodes.parquet", "learning_curve.png"} <= artifacts
 
 
-def test_mlflow_metric_files_are_what_its_own_client_writes(tmp_path):
-    """The histories written into the file store are the text MLflow's log_batch appends, byte for byte,
-    and read back by its client as the means over the runs (train) and the test episodes."""
-    tracking = pytest.importorskip("mlflow.tracking")
-    from dribble.loggers import MLflowLogger
-
-    rng = np.random.default_rng(3)
-
+def _job_tables(rng):
+    """Two training runs of 40 episodes and a test of 8, with values whose repr differs from str(np.float64)."""
     def table(phase, run, episodes):
         values = {m: rng.normal(50.0, 40.0, len(episodes)) for m in MEASURES}
-        values["t_dp"][:3] = [0.1 + 0.2, 1e-17, 123456789.0]  # reprs that differ from str(np.float64)
+        values["t_dp"][:3] = [0.1 + 0.2, 1e-17, 123456789.0]
         return pd.DataFrame({"run": run, "phase": phase, "episode": episodes, **values})
 
-    tables = [table("train", 0, np.arange(1, 41)), table("train", 1, np.arange(1, 41)),
-              table("test", 1, np.arange(1, 9))]
-    cfg = {"seed": 0, "learner": {"name": "dl", "episodes": 40}, "store": None}
-    loggers = {}
-    for how in ("direct", "client"):
-        logger = MLflowLogger(cfg, tmp_path / how / "job", None, None)
-        assert logger.run_dir is not None  # a file store
-        if how == "client":
-            logger.run_dir = None  # MLflow's own writer: log_batch
-        for t in tables:
-            logger.log_run(t)
-        logger.finish({}, [])
-        loggers[how] = logger
-    keys = [f"{phase}/{m}" for phase in ("train", "test") for m in MEASURES]
-    runs = {how: lg.root / "mlruns" / lg.experiment_id / lg.run_id for how, lg in loggers.items()}
-    for key in keys:
-        assert (runs["direct"] / "metrics" / key).read_bytes() == (runs["client"] / "metrics" / key).read_bytes()
+    return [table("train", 0, np.arange(1, 41)), table("train", 1, np.arange(1, 41)), table("test", 1, np.arange(1, 9))]
 
+
+def _tree(root, renames):
+    """Every path under ``root``, relative, with the ids of ``renames`` put as their counterparts."""
+    paths = set()
+    for path in root.rglob("*"):
+        rel = path.relative_to(root).as_posix()
+        for old, new in renames.items():
+            rel = rel.replace(old, new)
+        paths.add(rel)
+    return paths
+
+
+def test_mlflow_store_is_what_its_own_client_writes(tmp_path, monkeypatch, compose_config):
+    """One job of a sweep written by the logger, and the same content by MLflow's client into another
+    store: the same folders and files, metrics, params and tags byte for byte, each meta.yaml the same
+    keys, types and values but for ids and times; and MLflow reads the logger's store back whole."""
+    tracking = pytest.importorskip("mlflow.tracking")
+    import mlflow
+    import yaml
+    from mlflow.entities import Metric, Param
+    from mlflow.tracking.context.registry import resolve_tags
+    from omegaconf import OmegaConf
+
+    from dribble.config import flatten
+    from dribble.loggers import MLflowLogger
+
+    monkeypatch.setenv("MLFLOW_ALLOW_FILE_STORE", "true")
+    monkeypatch.delenv("MLFLOW_TRACKING_USERNAME", raising=False)  # the user tag: the login name
+    cfg = OmegaConf.to_container(compose_config("evaluate.enabled=true", "experiment_name=paper"), resolve=False)
+    tables = _job_tables(np.random.default_rng(3))
+    sweep = tmp_path / "sweep"
+    (sweep / "0").mkdir(parents=True)
+    files = [sweep / "0" / "episodes.csv", sweep / "0" / "learning_curve.png"]
+    files[0].write_text("run,episode\n0,1\n")
+    files[1].write_bytes(bytes(range(256)))
+    files[1].chmod(0o640)
+    t0 = int(time.time() * 1000)
+    logger = MLflowLogger(cfg, sweep / "0", None, sweep)
+    for t in tables:
+        logger.log_run(t)
+    logger.finish({}, files)
+    t1 = int(time.time() * 1000)
+
+    theirs = tmp_path / "theirs" / "mlruns"
+    client = tracking.MlflowClient(tracking_uri=theirs.as_uri())
+    context = resolve_tags()  # what mlflow.start_run adds: user, source (and git's, when GitPython is there)
+    experiment = client.create_experiment("paper")
+    parent = client.create_run(experiment, tags={**context, "mlflow.runName": "sweep"}).info.run_id
+    run = client.create_run(experiment, tags={**context, "mlflow.runName": "0", "mlflow.parentRunId": parent})
+    run_id = run.info.run_id
+    params = [Param(k[:250], str(v)[:500]) for k, v in flatten(cfg).items() if k != "store"]
     train = pd.concat(tables[:2]).groupby("episode")[list(MEASURES)].mean()
-    client = tracking.MlflowClient(tracking_uri=(loggers["direct"].root / "mlruns").as_uri())
-    run = client.get_run(loggers["direct"].run_id)
-    assert run.info.status == "FINISHED" and set(run.data.metrics) == set(keys)
-    for m in MEASURES:
-        history = sorted(client.get_metric_history(run.info.run_id, f"train/{m}"), key=lambda h: h.step)
-        assert [h.step for h in history] == train.index.tolist()
-        assert [h.value for h in history] == train[m].tolist()  # exact: the repr round-trips
-        history = sorted(client.get_metric_history(run.info.run_id, f"test/{m}"), key=lambda h: h.step)
-        assert [h.value for h in history] == tables[2][m].tolist()
-        assert run.data.metrics[f"test/{m}"] == tables[2][m].iat[-1]  # the latest value: the last step
+    test = tables[2].set_index("episode")
+    metrics = [Metric(f"{phase}/{m}", v, 0, int(s)) for phase, rows in (("test", test), ("train", train))
+               for m in MEASURES for s, v in rows[m].items()]
+    for i in range(0, len(params), 100):
+        client.log_batch(run_id, params=params[i:i + 100])
+    client.log_batch(run_id, metrics=metrics)
+    for f in files:
+        client.log_artifact(run_id, str(f))
+    client.set_terminated(run_id)
+
+    ours = logger.mlruns
+    our_parent = (sweep / "mlflow_sweep_run").read_text()
+    ids = {logger.experiment_id: experiment, logger.run_id: run_id, our_parent: parent}
+    git = {f"tags/{k}" for k in context if k.startswith("mlflow.source.git")}  # not written by the logger
+    assert _tree(ours, ids) == _tree(theirs, ids) - {f"{experiment}/{r}/{g}" for r in (run_id, parent) for g in git}
+    runs = [(ours / logger.experiment_id / r, theirs / experiment / ids[r]) for r in (logger.run_id, our_parent)]
+    for mine, their in runs:  # metrics, params, tags, artifacts: the bytes and the mode
+        for f in (p.relative_to(their) for p in their.rglob("*") if p.is_file() and p.name != "meta.yaml"):
+            if f.as_posix() not in git:
+                assert (mine / f).read_bytes() == (their / f).read_bytes().replace(parent.encode(), our_parent.encode())
+                assert (mine / f).stat().st_mode == (their / f).stat().st_mode, f
+
+    times = {"creation_time", "last_update_time", "start_time", "end_time"}
+    for mine, their in [(ours / "0", theirs / "0"), (ours / logger.experiment_id, theirs / experiment), *runs]:
+        text = (mine / "meta.yaml").read_text()
+        for old, new in {**ids, ours.as_uri(): theirs.as_uri()}.items():
+            text = text.replace(old, new)
+        mine_meta, their_meta = yaml.safe_load(text), yaml.safe_load((their / "meta.yaml").read_text())
+        assert {k: type(v) for k, v in mine_meta.items()} == {k: type(v) for k, v in their_meta.items()}, mine
+        assert {k: v for k, v in mine_meta.items() if k not in times} == \
+            {k: v for k, v in their_meta.items() if k not in times}, mine
+        assert all(v is None or t0 <= v <= t1 for k, v in mine_meta.items() if k in times), mine
+        assert (mine / "meta.yaml").stat().st_mode == (their / "meta.yaml").stat().st_mode
+
+    client = tracking.MlflowClient(tracking_uri=ours.as_uri())
+    assert client.get_experiment_by_name("paper").experiment_id == logger.experiment_id
+    assert client.get_experiment("0").name == "Default"
+    got = client.get_run(logger.run_id)
+    assert got.info.status == "FINISHED" and got.info.run_name == "0" and got.info.end_time <= t1
+    assert got.data.params == {p.key: p.value for p in params}
+    tags = {**context, "mlflow.runName": "0", "mlflow.parentRunId": our_parent}
+    assert got.data.tags == {k: v for k, v in tags.items() if f"tags/{k}" not in git}
+    assert got.data.metrics == {**{f"train/{m}": train[m].iat[-1] for m in MEASURES},
+                                **{f"test/{m}": test[m].iat[-1] for m in MEASURES}}
+    for phase, rows in (("train", train), ("test", test)):
+        for m in MEASURES:
+            history = client.get_metric_history(logger.run_id, f"{phase}/{m}")
+            assert [(h.step, h.value, h.timestamp) for h in history] == [(s, v, 0) for s, v in rows[m].items()]
+    assert {a.path for a in client.list_artifacts(logger.run_id)} == {"episodes.csv", "learning_curve.png"}
+    nested = client.search_runs([logger.experiment_id], filter_string=f"tags.mlflow.parentRunId = '{our_parent}'")
+    assert [r.info.run_id for r in nested] == [logger.run_id]
+    assert client.get_run(our_parent).info.run_name == "sweep"
+
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", ours.as_uri())
+    frame = mlflow.search_runs(experiment_names=["paper"])
+    assert set(frame["run_id"]) == {logger.run_id, our_parent}
+    assert frame.set_index("run_id").at[logger.run_id, "params.seed"] == str(cfg["seed"])
+    assert mlflow.search_runs().empty  # the default experiment 0, there and empty
 
 
 def test_an_unknown_logger_is_one_line(tmp_path):
