@@ -186,6 +186,50 @@ def test_mlflow_store_is_what_its_own_client_writes(tmp_path, monkeypatch, compo
     assert mlflow.search_runs().empty  # the default experiment 0, there and empty
 
 
+def test_mlflow_logger_does_not_import_mlflow(tmp_path):
+    """A job's whole use of the logger, in a fresh process: MLflow is found, never imported."""
+    pytest.importorskip("mlflow.tracking")
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import dribble as package
+
+    script = f"""
+import sys
+sys.path.insert(0, {str(Path(package.__file__).parents[1])!r})
+from pathlib import Path
+import numpy as np, pandas as pd
+from dribble.loggers import MEASURES, MLflowLogger
+job = Path({str(tmp_path)!r}) / "sweep" / "0"
+job.mkdir(parents=True)
+(job / "episodes.csv").write_text("run\\n0\\n")
+logger = MLflowLogger({{"seed": 0, "learner": {{"name": "dl"}}}}, job, None, job.parent)
+rows = {{m: np.arange(3.0) for m in MEASURES}}
+logger.log_run(pd.DataFrame({{"run": 0, "phase": "train", "episode": [1, 2, 3], **rows}}))
+logger.log_run(pd.DataFrame({{"run": 0, "phase": "test", "episode": [1, 2, 3], **rows}}))
+logger.finish({{}}, [job / "episodes.csv"])
+print(sorted(m for m in sys.modules if m.split(".")[0] == "mlflow"))
+"""
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
+    assert (tmp_path / "sweep" / "mlruns" / "0" / "meta.yaml").is_file()
+
+
+def test_mlflow_missing_is_one_line_with_the_install(tmp_path, monkeypatch):
+    import importlib.util
+
+    from dribble.config import ConfigError
+    from dribble.loggers import MLflowLogger
+
+    find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "mlflow" else find_spec(name, *a))
+    with pytest.raises(ConfigError, match=r"expected mlflow installed \(pip install 'dribble-rl\[tracking\]'\)"):
+        MLflowLogger({}, tmp_path / "job", None, None)
+    assert not (tmp_path / "job").exists()  # nothing written
+
+
 def test_an_unknown_logger_is_one_line(tmp_path):
     import os
     import subprocess
