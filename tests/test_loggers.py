@@ -186,35 +186,62 @@ def test_mlflow_store_is_what_its_own_client_writes(tmp_path, monkeypatch, compo
     assert mlflow.search_runs().empty  # the default experiment 0, there and empty
 
 
-def test_mlflow_logger_does_not_import_mlflow(tmp_path):
-    """A job's whole use of the logger, in a fresh process: MLflow is found, never imported."""
-    pytest.importorskip("mlflow.tracking")
+_JOB = """
+import sys, time
+from pathlib import Path
+import numpy as np, pandas as pd
+from dribble.loggers import MEASURES, MLflowLogger
+sweep, name, start = Path(sys.argv[1]), sys.argv[2], float(sys.argv[3])
+job = sweep / name
+job.mkdir(parents=True)
+(job / "episodes.csv").write_text("run\\n0\\n")
+time.sleep(max(0.0, start - time.time()))  # the jobs of a test start together
+logger = MLflowLogger({"seed": 0, "learner": {"name": "dl"}}, job, None, sweep)
+rows = {m: np.arange(3.0) for m in MEASURES}
+logger.log_run(pd.DataFrame({"run": 0, "phase": "train", "episode": [1, 2, 3], **rows}))
+logger.log_run(pd.DataFrame({"run": 0, "phase": "test", "episode": [1, 2, 3], **rows}))
+logger.finish({}, [job / "episodes.csv"])
+print(sorted(m for m in sys.modules if m.split(".")[0] == "mlflow"))
+"""
+
+
+def _job_process(sweep, name, start=0.0):
+    """A job's whole use of the mlflow logger in a fresh process, from ``start`` (a wall-clock time)."""
+    import os
     import subprocess
     import sys
     from pathlib import Path
 
-    import dribble as package
+    import dribble.loggers
 
-    script = f"""
-import sys
-sys.path.insert(0, {str(Path(package.__file__).parents[1])!r})
-from pathlib import Path
-import numpy as np, pandas as pd
-from dribble.loggers import MEASURES, MLflowLogger
-job = Path({str(tmp_path)!r}) / "sweep" / "0"
-job.mkdir(parents=True)
-(job / "episodes.csv").write_text("run\\n0\\n")
-logger = MLflowLogger({{"seed": 0, "learner": {{"name": "dl"}}}}, job, None, job.parent)
-rows = {{m: np.arange(3.0) for m in MEASURES}}
-logger.log_run(pd.DataFrame({{"run": 0, "phase": "train", "episode": [1, 2, 3], **rows}}))
-logger.log_run(pd.DataFrame({{"run": 0, "phase": "test", "episode": [1, 2, 3], **rows}}))
-logger.finish({{}}, [job / "episodes.csv"])
-print(sorted(m for m in sys.modules if m.split(".")[0] == "mlflow"))
-"""
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == "[]"
+    path = os.pathsep.join([str(Path(dribble.loggers.__file__).parents[1]), os.environ.get("PYTHONPATH", "")])
+    return subprocess.Popen([sys.executable, "-c", _JOB, str(sweep), name, str(start)], env={**os.environ,
+                            "PYTHONPATH": path}, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_mlflow_logger_does_not_import_mlflow(tmp_path):
+    """MLflow is found, never imported."""
+    pytest.importorskip("mlflow.tracking")
+    out, err = _job_process(tmp_path / "sweep", "0").communicate(timeout=120)
+    assert out.strip() == "[]", err
     assert (tmp_path / "sweep" / "mlruns" / "0" / "meta.yaml").is_file()
+
+
+def test_mlflow_jobs_in_parallel_processes_share_one_experiment_and_sweep_run(tmp_path, monkeypatch):
+    tracking = pytest.importorskip("mlflow.tracking")
+    sweep, start = tmp_path / "sweep", time.time() + 2.5  # after each process's imports
+    for proc in [_job_process(sweep, str(j), start) for j in range(4)]:
+        out, err = proc.communicate(timeout=120)
+        assert proc.returncode == 0, err
+    monkeypatch.setenv("MLFLOW_ALLOW_FILE_STORE", "true")
+    client = tracking.MlflowClient(tracking_uri=(sweep / "mlruns").as_uri())
+    assert sorted(e.name for e in client.search_experiments()) == ["Default", "default"]
+    runs = client.search_runs([client.get_experiment_by_name("default").experiment_id])
+    assert sorted(r.info.run_name for r in runs) == ["0", "1", "2", "3", "sweep"]
+    parent = (sweep / "mlflow_sweep_run").read_text()
+    assert {r.data.tags.get("mlflow.parentRunId") for r in runs} == {parent, None}
+    assert all(r.info.status == "FINISHED" for r in runs if r.info.run_id != parent)
+    assert not list(sweep.glob(".mlruns-*"))  # no folder left half-built
 
 
 def test_mlflow_missing_is_one_line_with_the_install(tmp_path, monkeypatch):
