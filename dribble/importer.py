@@ -14,7 +14,7 @@ format of a trained run's ``policies/run_R.npz``; its header records the source 
 sha256, the variables read, the mapping and the config of the learner it fits. A job tests it
 with ``evaluate.enabled=true evaluate.policy=PATH`` (:func:`load_evaluate_policy`).
 
-scipy (``pip install 'dribble[import]'``) reads the ``.mat`` files; it is imported only here.
+scipy (``pip install 'dribble-rl[import]'``) reads the ``.mat`` files; it is imported only here.
 """
 from __future__ import annotations
 
@@ -68,7 +68,7 @@ def read_mat(path: Path) -> dict[str, Any]:
     try:
         import scipy.io
     except ImportError:
-        raise MatImportError("reading .mat files needs scipy: pip install 'dribble[import]'") from None
+        raise MatImportError("reading .mat files needs scipy: pip install 'dribble-rl[import]'") from None
     path = Path(path)
     if not path.is_file():
         raise MatImportError(f"{path}: no such file")
@@ -283,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
                "  dribble-import Qx_1D.mat -o rl_flc.npz --learner rl_flc\n"
                "  dribble-import results.mat -o dl.npz --var Qx,Qy,Qrot\n"
                "Tables are 637 x 17: rows s + 1 with s = i_rho * 49 + i_gamma * 7 + i_phi (rho 0:50:600, gamma and "
-               "phi -30:10:30), columns the actions 1..17. Needs scipy: pip install 'dribble[import]'.",
+               "phi -30:10:30), columns the actions 1..17. Needs scipy: pip install 'dribble-rl[import]'.",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("mat", type=Path, help="the .mat file")
     parser.add_argument("-o", "--out", type=Path, default=None, help="the policy file to write (default: MAT's name "

@@ -149,7 +149,7 @@ def test_without_scipy_the_importer_says_how_to_install_it(tmp_path, capsys, mon
     mat = save_results(tmp_path / "results.mat", *tables())
     monkeypatch.setitem(sys.modules, "scipy", None)
     monkeypatch.setitem(sys.modules, "scipy.io", None)
-    assert "pip install 'dribble[import]'" in _error(capsys, mat, "-o", tmp_path / "p.npz")
+    assert "pip install 'dribble-rl[import]'" in _error(capsys, mat, "-o", tmp_path / "p.npz")
 
 
 def test_the_help_names_the_layout(capsys):

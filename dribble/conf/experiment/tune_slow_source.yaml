@@ -4,7 +4,7 @@
 # 70..100), scored by its distance from the row, |t_DP - 93.38| / 93.38 + |%t_FS - 0.56| / 100.
 # The sweep folder gets optimization_results.yaml (the best trial), study.csv and study.md (every
 # trial with its gains and score, the best one's row beside Table 2's) and the collected tables.
-#   pip install 'dribble[optuna]'; dribble experiment=tune_slow_source
+#   pip install 'dribble-rl[optuna]'; dribble experiment=tune_slow_source
 #   dribble experiment=tune_slow_source hydra.sweeper.n_trials=60    # a longer search
 defaults:
   - override /method: slow_source
