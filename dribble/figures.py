@@ -8,6 +8,7 @@ figure says which in its title. Which configurations go into which figure is dec
 """
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import matplotlib
@@ -16,7 +17,23 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-import seaborn as sns  # noqa: E402
+
+
+def _import_seaborn():
+    """seaborn without scipy's ``stats`` and ``cluster`` when they are not imported yet: seaborn takes
+    them, if installed, only for its KDE (it falls back on its own copy) and ``clustermap``, which no
+    figure here draws, and they weigh about 80 MB in every worker that draws a job's learning curve."""
+    spared = [m for m in ("scipy.stats", "scipy.cluster") if m not in sys.modules and "seaborn" not in sys.modules]
+    sys.modules.update(dict.fromkeys(spared))  # None: an import of it raises ImportError
+    try:
+        import seaborn
+    finally:
+        for m in spared:
+            del sys.modules[m]
+    return seaborn
+
+
+sns = _import_seaborn()
 
 from . import stats  # noqa: E402
 

@@ -35,9 +35,8 @@ def sim2sim_markdown(table: pd.DataFrame, window: tuple[int, int]) -> str:
 
 def sim2sim_figure(table: pd.DataFrame, path: Path) -> None:
     import matplotlib.pyplot as plt
-    import seaborn as sns
 
-    from .figures import save
+    from .figures import save, sns
 
     sns.set_theme(style="whitegrid", context="notebook")
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)

@@ -373,3 +373,19 @@ def test_settings_come_from_the_sweeps_multirun_yaml(tmp_path):
     s = report.Settings.for_sweep(tmp_path)
     assert (s.smooth, s.thresholds, s.window) == (7, (0.3, 0.4), (5, 10))
     assert report.Settings.for_sweep(tmp_path / "nowhere") == report.Settings()
+
+
+def test_the_figures_import_seaborn_without_scipys_stats_and_cluster():
+    """A job's worker draws its learning curve: seaborn comes without the 80 MB of scipy it takes for a
+    KDE and clustermap, which no figure draws; scipy.stats imports as usual afterwards."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("scipy.stats")
+    code = ("import sys, dribble.figures\n"
+            "print(sorted(m for m in ('scipy.stats', 'scipy.cluster') if m in sys.modules))\n"
+            "import scipy.stats\n"
+            "print(scipy.stats.norm.cdf(0.0))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split("\n")[:2] == ["[]", "0.5"]
