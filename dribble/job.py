@@ -449,7 +449,6 @@ class Job:
         clear_results(self.dir)  # nothing of an earlier, killed or different run may mix with this one
         train_noise = p.simulator.noise
         parts, scores = [], {}  # the runs' raw statistics; their rows are built once, at the end
-        tables = []  # the runs' rows, while learning_summary needs them (its columns only)
         best_policy, best_so_far = None, 0  # only the best run's tables so far are kept (policies/ has every run's)
         if self.given is not None:  # no training: the test protocol runs on the given tables, as run 0
             best_policy = self.given[0]
@@ -459,7 +458,6 @@ class Job:
                 stats = self.train_run(run)
                 df = self.table(stats, run, "train", train_noise)
                 parts.append((stats, run, "train", train_noise, None))
-                tables.append(df[LEARNING_COLUMNS])
                 lc = p.learner.cfg
                 self._log(df, {"eps": epsilon(lc.episodes, lc.eps_kappa, lc.eps_offset)})
                 scores[run] = best_run_score(df, p.learner.cfg.episodes)
@@ -467,10 +465,6 @@ class Job:
                 if best_policy is None or scores[run] > scores[best_so_far]:  # max()'s rule: the first best
                     best_so_far, best_policy = run, {k: np.array(v) for k, v in p.learner.policy().items()}
         best = max(scores, key=scores.get) if scores else 0
-        learning = learning_summary(pd.concat(tables), p.learner.cfg.episodes) if tables else None
-        del tables
-        if learning:
-            log.info("%s learning over %d runs: %s", self.method, cfg.runs, describe_learning(learning))
         if cfg.evaluate.enabled:
             sim = self.test_sim
             stats = self.test(best, best_policy, sim)
@@ -479,6 +473,11 @@ class Job:
             self._log(self.table(*parts[-1]), {"beta": epsilon(ev.episodes, ev.beta_kappa, ev.beta_offset)})
         episodes = self.tables(parts) if parts else pd.DataFrame()
         del parts
+        learning = None
+        if scores:  # from the training rows' few columns it reads
+            learning = learning_summary(episodes.loc[episodes["phase"] == "train", LEARNING_COLUMNS],
+                                        p.learner.cfg.episodes)
+            log.info("%s learning over %d runs: %s", self.method, cfg.runs, describe_learning(learning))
         key = job_key(cfg)
         save_table(self.dir / "episodes.parquet", episodes, {"config": OmegaConf.to_container(cfg, resolve=True),
                                                              "key": key, "job": self.job_num},
@@ -511,7 +510,7 @@ class Job:
         return record
 
 
-LEARNING_COLUMNS = ["run", "episode", "t_dp", "pct_t_fs", "termination"]  # what learning_summary reads (a narrow copy)
+LEARNING_COLUMNS = ["run", "episode", "t_dp", "pct_t_fs", "termination"]  # what learning_summary reads
 CURVE_COLUMNS = ["method", "run", "phase", "episode", "t_dp", "pct_t_fs"]  # what the job's learning curve reads
 
 

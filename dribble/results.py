@@ -178,7 +178,10 @@ def load_policy(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
 
 # -- tables (parquet) -----------------------------------------------------------------------------
 
-ROW_GROUP_ROWS = 65536
+# The writer encodes a row group in memory (its text decoded, a dictionary per column): 16k rows hold
+# that to about 10 MB, where 64k rows cost 40 MB at the end of a 100-run job and a single group of a
+# 3.4-million-row sweep cost more than the table itself. The files are 2.5 % larger than with 64k.
+ROW_GROUP_ROWS = 16384
 CSV_CHUNK_ROWS = 100_000
 
 
@@ -210,10 +213,9 @@ def save_table(path: Path, df: pd.DataFrame, meta: dict[str, Any] | None = None,
 
 def _row_groups(df: pd.DataFrame, text: tuple[str, ...]):
     """``df`` as arrow tables of :data:`ROW_GROUP_ROWS` rows (at least one table), typed as the whole
-    frame is (a slice's column of None alone would be typed null): the writer encodes a row group in
-    memory, and one of 3.4 million rows (a 100-run paper sweep) cost more than the table itself.
-    The ``text`` columns are decoded from their categories by arrow, not through a Python string a
-    row, and typed and described (pandas' metadata) as text columns."""
+    frame is (a slice's column of None alone would be typed null). The ``text`` columns are decoded
+    from their categories by arrow, not through a Python string a row, and typed and described
+    (pandas' metadata) as text columns."""
     import pyarrow as pa
     import pyarrow.compute as pc
 
