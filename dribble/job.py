@@ -522,7 +522,8 @@ def _final_values(episodes: pd.DataFrame, learner_cfg) -> dict[str, float]:
     late = (episodes["phase"] == "train") & (episodes["episode"] >= final_window(int(learner_cfg.episodes))[0])
     if not late.any():
         return {}
-    return {m: float(v) for m, v in episodes.loc[late, measures].mean().items()}  # the rows' measures alone
+    rows = episodes.loc[late, measures]  # the rows' measures alone
+    return {m: float(rows[m].mean()) for m in measures}
 
 
 def describe_learning(learning: dict) -> str:

@@ -179,8 +179,8 @@ def load_policy(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
 # -- tables (parquet) -----------------------------------------------------------------------------
 
 # The writer encodes a row group in memory (its text decoded, a dictionary per column): 16k rows hold
-# that to about 10 MB, where 64k rows cost 40 MB at the end of a 100-run job and a single group of a
-# 3.4-million-row sweep cost more than the table itself. The files are 2.5 % larger than with 64k.
+# that to about 10 MB, where 64k rows cost 40 MB at the end of a 100-run job, and one group of a
+# 100-run paper sweep's 2.8 million rows cost more than the table itself. Files are 2.5 % larger.
 ROW_GROUP_ROWS = 16384
 CSV_CHUNK_ROWS = 100_000
 
