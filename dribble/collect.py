@@ -246,6 +246,7 @@ class CollectCallback(Callback):
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         from .locks import release
+        from .loggers import end_sweep
 
         try:
             summary = collect(Path(config.hydra.sweep.dir), figures=bool(config.get("figures", True)), into=LAST_SWEEP)
@@ -254,6 +255,11 @@ class CollectCallback(Callback):
             LAST_SWEEP["error"] = f"collecting {config.hydra.sweep.dir} failed: {describe_error(e)}"
             log.error("%s", LAST_SWEEP["error"])
         finally:
+            try:
+                end_sweep(config, Path(config.hydra.sweep.dir), failed=bool(LAST_SWEEP.get("failed") or
+                                                                             LAST_SWEEP.get("error")))
+            except OSError as e:  # the sweep's results stand; its tracker run stays RUNNING
+                log.error("ending the sweep's MLflow run failed: %s", describe_error(e))
             release(self.lock)
             self.lock = None
 

@@ -139,17 +139,8 @@ class MLflowLogger(Logger):
         self.artifacts = location / self.run_id / "artifacts"  # the run's artifact_uri
         self.train: list[pd.DataFrame] = []
 
-    @contextlib.contextmanager
     def _store(self):
-        """An exclusive, waiting lock on the store's shared entries (fcntl, beside it)."""
-        import fcntl
-
-        with open(self.root / "mlruns.lock", "a") as f:
-            fcntl.flock(f, fcntl.LOCK_EX)
-            try:
-                yield
-            finally:
-                fcntl.flock(f, fcntl.LOCK_UN)
+        return _store_lock(self.root)
 
     @contextlib.contextmanager
     def _new_folder(self, dest: Path):
@@ -256,7 +247,39 @@ class MLflowLogger(Logger):
         _write_yaml(self.run_dir / "meta.yaml", self.meta)
 
 
-_RUNNING, _FINISHED = 1, 3  # mlflow.entities.RunStatus: a run's meta.yaml holds the integer
+_RUNNING, _FINISHED, _FAILED = 1, 3, 4  # mlflow.entities.RunStatus: a run's meta.yaml holds the integer
+
+
+@contextlib.contextmanager
+def _store_lock(root: Path):
+    """An exclusive, waiting lock on the store's shared entries (fcntl, beside it)."""
+    import fcntl
+
+    with open(root / "mlruns.lock", "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def end_sweep(cfg, sweep_dir: Path, failed: bool) -> None:
+    """The multirun is over (its launching process calls this): the sweep's MLflow run ends as its jobs'
+    runs do, FINISHED, or FAILED when a job failed or the collection did. No job can end it: none knows
+    it is the last."""
+    node = cfg.get("logger") or {}
+    if node.get("name") != "mlflow":
+        return
+    root = Path(node.get("dir") or sweep_dir).resolve()
+    marker = root / "mlflow_sweep_run"
+    if not marker.is_file():
+        return
+    run_id = marker.read_text().strip()
+    with _store_lock(root):
+        for path in (root / "mlruns").glob(f"*/{run_id}/meta.yaml"):
+            meta = _read_yaml(path) or {}
+            meta.update(status=_FAILED if failed else _FINISHED, end_time=_millis())
+            _write_yaml(path, meta)
 _LOCAL = 4  # mlflow.entities.SourceType.LOCAL: the source_type FileStore writes for every run
 _NAME = re.compile(r"[/\w.\- :]*")  # the characters of a name the store's reader accepts (mlflow.utils.validation)
 

@@ -50,6 +50,8 @@ def test_mlflow_runs_of_a_sweep_are_nested_and_hold_every_episode(tmp_path):
     parent = (out / "mlflow_sweep_run").read_text().strip()
     jobs = {r.info.run_name: r for r in runs if r.info.run_id != parent}
     assert set(jobs) == {"0", "1"} and all(r.data.tags["mlflow.parentRunId"] == parent for r in jobs.values())
+    sweep_run = client.get_run(parent).info  # ended by the launching process once the sweep is collected
+    assert sweep_run.status == "FINISHED" and sweep_run.end_time >= max(r.info.end_time for r in jobs.values())
     episodes = load_table(out / "episodes.parquet")
     for name, run in jobs.items():
         assert run.data.params["q_init.name"] == ("zeros", "optimistic")[int(name)]
@@ -242,6 +244,14 @@ def test_mlflow_jobs_in_parallel_processes_share_one_experiment_and_sweep_run(tm
     assert {r.data.tags.get("mlflow.parentRunId") for r in runs} == {parent, None}
     assert all(r.info.status == "FINISHED" for r in runs if r.info.run_id != parent)
     assert not list(sweep.glob(".mlruns-*"))  # no folder left half-built
+
+    from dribble.loggers import end_sweep
+
+    assert client.get_run(parent).info.status == "RUNNING"  # no job ends it
+    end_sweep({"logger": {"name": "mlflow", "dir": None}}, sweep, failed=True)  # a job of the sweep failed
+    assert client.get_run(parent).info.status == "FAILED" and client.get_run(parent).info.end_time
+    end_sweep({"logger": {"name": "csv"}}, sweep, failed=False)  # another tracker: the store is not touched
+    assert client.get_run(parent).info.status == "FAILED"
 
 
 def test_mlflow_missing_is_one_line_with_the_install(tmp_path, monkeypatch):
