@@ -23,7 +23,9 @@ def _import_seaborn():
     """seaborn without scipy's ``stats`` and ``cluster`` when they are not imported yet: seaborn takes
     them, if installed, only for its KDE (it falls back on its own copy) and ``clustermap``, which no
     figure here draws, and they weigh about 80 MB in every worker that draws a job's learning curve."""
-    spared = [m for m in ("scipy.stats", "scipy.cluster") if m not in sys.modules and "seaborn" not in sys.modules]
+    if "seaborn" in sys.modules:
+        return sys.modules["seaborn"]
+    spared = [m for m in ("scipy.stats", "scipy.cluster") if m not in sys.modules]
     sys.modules.update(dict.fromkeys(spared))  # None: an import of it raises ImportError
     try:
         import seaborn

@@ -1,4 +1,5 @@
-"""Exclusive locks on a sweep folder and on a job folder, so two commands never write one folder.
+"""Exclusive locks on a sweep folder and on a job folder, so two commands never write one folder;
+and :func:`waiting`, a lock the processes of one sweep take in turn (a tracker's shared store).
 
 ``fcntl.flock`` on ``FOLDER/.dribble.lock``: the kernel drops the lock when its holder exits,
 however it exits (a crash or ``kill -9`` leaves no stale lock), and the holder's PID is written into
@@ -55,3 +56,14 @@ def locked(folder: Path, what: str = "folder"):
         yield
     finally:
         release(fd)
+
+
+@contextmanager
+def waiting(path: Path):
+    """An exclusive lock on the file ``path``, waited for: the jobs of one sweep take it in turn."""
+    with open(path, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)

@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from .config import ConfigError, flatten
+from .locks import waiting
 
 MEASURES = ("t_dp", "pct_t_fs", "reward_x", "reward_y", "reward_theta", "fitness")
 LOGGERS = ("csv", "tensorboard", "mlflow")
@@ -121,13 +122,13 @@ class MLflowLogger(Logger):
     def __init__(self, cfg: dict, job_dir: Path, out: Any, sweep_dir: Path | None):
         if importlib.util.find_spec("mlflow") is None:  # what reads the store back; not imported here
             raise ConfigError("logger", "mlflow", "mlflow installed (pip install 'dribble-rl[tracking]')")
-        self.root = root = (Path(out) if out else (sweep_dir or Path(job_dir))).resolve()
+        self.root = root = store_root(out, sweep_dir or Path(job_dir))
         self.mlruns = root / "mlruns"
         root.mkdir(parents=True, exist_ok=True)
         self.context = _context_tags()
         name, params = _experiment_name(cfg), _params(cfg)  # checked before anything is written
         tags = {**self.context, "mlflow.runName": Path(job_dir).name}
-        with self._store():  # the jobs of a sweep share the root, the experiment and the sweep's run
+        with waiting(root / STORE_LOCK):  # the jobs of a sweep share the root, the experiment and the sweep's run
             self._open_root()
             self.experiment_id, self.artifact_location = self._experiment(name)
             if sweep_dir:
@@ -138,9 +139,6 @@ class MLflowLogger(Logger):
         self.run_dir = self.mlruns / self.experiment_id / self.run_id
         self.artifacts = location / self.run_id / "artifacts"  # the run's artifact_uri
         self.train: list[pd.DataFrame] = []
-
-    def _store(self):
-        return _store_lock(self.root)
 
     @contextlib.contextmanager
     def _new_folder(self, dest: Path):
@@ -193,7 +191,7 @@ class MLflowLogger(Logger):
 
     def _sweep_run(self, sweep_dir: Path) -> str:
         """The sweep's run, shared by its jobs: its id is kept beside the store."""
-        marker = self.root / "mlflow_sweep_run"
+        marker = self.root / SWEEP_RUN
         if marker.exists():
             return marker.read_text().strip()
         run_id = self._create_run({**self.context, "mlflow.runName": sweep_dir.name}, {})["run_id"]
@@ -243,24 +241,25 @@ class MLflowLogger(Logger):
         for path in map(Path, files):
             if path.exists():
                 _copy_artifact(path, self.artifacts)
-        self.meta.update(status=_FINISHED, end_time=_millis())  # what MlflowClient.set_terminated writes
-        _write_yaml(self.run_dir / "meta.yaml", self.meta)
+        _end_run(self.run_dir / "meta.yaml", self.meta, _FINISHED)
 
 
 _RUNNING, _FINISHED, _FAILED = 1, 3, 4  # mlflow.entities.RunStatus: a run's meta.yaml holds the integer
 
 
-@contextlib.contextmanager
-def _store_lock(root: Path):
-    """An exclusive, waiting lock on the store's shared entries (fcntl, beside it)."""
-    import fcntl
+SWEEP_RUN = "mlflow_sweep_run"  # beside the store: the id of the sweep's run, shared by its jobs
+STORE_LOCK = "mlruns.lock"  # beside the store: taken while the shared entries are found or made
 
-    with open(root / "mlruns.lock", "a") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
+
+def store_root(out: Any, default: Path) -> Path:
+    """The folder holding ``mlruns``: ``logger.dir``, or the sweep's (a single job's) folder."""
+    return (Path(out) if out else Path(default)).resolve()
+
+
+def _end_run(path: Path, meta: dict, status: int) -> None:
+    """A run's ``meta.yaml`` with its status and end time, as ``MlflowClient.set_terminated`` writes them."""
+    meta.update(status=status, end_time=_millis())
+    _write_yaml(path, meta)
 
 
 def end_sweep(cfg, sweep_dir: Path, failed: bool) -> None:
@@ -270,16 +269,14 @@ def end_sweep(cfg, sweep_dir: Path, failed: bool) -> None:
     node = cfg.get("logger") or {}
     if node.get("name") != "mlflow":
         return
-    root = Path(node.get("dir") or sweep_dir).resolve()
-    marker = root / "mlflow_sweep_run"
+    root = store_root(node.get("dir"), sweep_dir)
+    marker = root / SWEEP_RUN
     if not marker.is_file():
         return
     run_id = marker.read_text().strip()
-    with _store_lock(root):
+    with waiting(root / STORE_LOCK):
         for path in (root / "mlruns").glob(f"*/{run_id}/meta.yaml"):
-            meta = _read_yaml(path) or {}
-            meta.update(status=_FAILED if failed else _FINISHED, end_time=_millis())
-            _write_yaml(path, meta)
+            _end_run(path, _read_yaml(path) or {}, _FAILED if failed else _FINISHED)
 _LOCAL = 4  # mlflow.entities.SourceType.LOCAL: the source_type FileStore writes for every run
 _NAME = re.compile(r"[/\w.\- :]*")  # the characters of a name the store's reader accepts (mlflow.utils.validation)
 

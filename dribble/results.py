@@ -204,7 +204,7 @@ def save_table(path: Path, df: pd.DataFrame, meta: dict[str, Any] | None = None,
     with atomic_writer(path) as f, pq.ParquetWriter(f, schema, write_page_checksum=True,
                                                       memory_pool=pa.system_memory_pool()) as writer:
         for group in itertools.chain([first], groups):
-            writer.write_table(group.replace_schema_metadata(schema.metadata))
+            writer.write_table(group)  # the file's schema, with the header, is the writer's
             pa.default_memory_pool().release_unused()  # its allocator keeps freed pages: a row group's, over and over
     if csv:  # streamed in chunks: 100 runs of the paper are 800 MB of text, twice that as one string
         with atomic_writer(Path(path).with_suffix(".csv")) as f:
