@@ -1,14 +1,16 @@
 """Figures (seaborn): a job's learning curve, and the paper's figures 2-5 from a sweep's table.
 
-Every curve is a trailing moving average within each run; the line is the mean over runs and
-the band (``band``) either the 95 % bootstrap CI of that mean (``"ci"``, the default: it shows
-whether two mean curves differ) or one SD over runs (``"sd"``: how far single runs spread); each
-figure says which in its title. Which configurations go into which figure is decided by
+As the authors drew them (``PLOTS.m`` at 55c524f): the line is the mean over runs smoothed with
+MATLAB's rloess over 5 % of the episodes, with error bars of one SD over runs at 9 points. A
+:class:`Look` chooses otherwise (``report.smoother``, ``report.band``): a trailing moving average,
+and a band of the 95 % bootstrap CI of the mean over runs (it shows whether two mean curves differ)
+or of one SD over runs, from each run's smoothed curve; each figure says which in its title. Which configurations go into which figure is decided by
 :mod:`dribble.report`; the functions here only draw what they are given.
 """
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -45,43 +47,86 @@ AXIS_LABELS = {
     "reward_x": "mean reward, Agent_x",
     "reward_y": "mean reward, Agent_y",
     "reward_theta": "mean reward, Agent_θ",
-    "fitness": "global fitness F",
+    "fitness": "global fitness F\n(lower is better)",
 }
-BANDS = ("ci", "sd")
+BANDS = ("sd_bars", "ci", "sd")
+SMOOTHERS = ("rloess", "moving")
 FIGURE_RESAMPLES = 500  # bootstrap resamples of the runs per band (enough for a drawn band; keeps figures fast)
+BAR_GROUPS = 10  # the authors' K: error bars at the K - 1 points k * floor(E / K), k = 1..K-1
 # The band is cut at what a measure can take.
 LIMITS = {"t_dp": (0.0, None), "pct_t_fs": (0.0, 100.0)}
 # Overlapping lines (identical runs) stay visible when each series has its own dash pattern.
 LINE_STYLES = ("-", "--", ":", "-.")
 
 
-def smoothed(df: pd.DataFrame, columns, window: int, by=("method", "run")) -> pd.DataFrame:
-    """Moving average over episodes within each (method, run)."""
-    df = df.sort_values([*by, "episode"]).copy()
-    for c in columns:
-        df[c] = df.groupby(list(by), observed=True)[c].transform(lambda s: s.rolling(window, min_periods=1).mean())
-    return df
+@dataclass(frozen=True)
+class Look:
+    """How curves are drawn: the smoother (``rloess``, the authors', over ``span`` of the episodes,
+    or a trailing ``window``-episode ``moving`` average) and the spread over runs (``band``):
+    ``sd_bars``, error bars of one SD over runs at 9 points as the authors drew them; ``ci``, a band
+    of the 95 % bootstrap CI of the mean over runs; ``sd``, a band of one SD over runs."""
+
+    smoother: str = "rloess"
+    span: float = 0.05
+    window: int = 50
+    band: str = "sd_bars"
+
+    def __post_init__(self):
+        if self.band not in BANDS:
+            raise ValueError(f"band={self.band!r}: expected one of {BANDS}")
+        if self.smoother not in SMOOTHERS:
+            raise ValueError(f"smoother={self.smoother!r}: expected one of {SMOOTHERS}")
+
+    def smooth(self, rows: np.ndarray) -> np.ndarray:
+        from .smoothing import smooth
+
+        return smooth(rows, self.smoother, self.span, self.window)
 
 
-def band(train: pd.DataFrame, column: str, window: int, kind: str = "ci") -> pd.DataFrame:
-    """Per episode: the mean over runs of the runs' moving averages, and the band around it
-    (``lo``, ``hi``): the 95 % percentile-bootstrap CI of that mean over runs (``"ci"``,
-    :data:`FIGURE_RESAMPLES` resamples of whole runs, seeded) or mean +- one SD over runs (``"sd"``)."""
-    if kind not in BANDS:
-        raise ValueError(f"band={kind!r}: expected one of {BANDS}")
+def bar_points(episodes: int, series: int = 0, of: int = 1, groups: int = BAR_GROUPS) -> np.ndarray:
+    """Where PLOTS.m puts the error bars of series ``series`` of ``of`` (0-based positions): the
+    K - 1 points round(k L + j L / (2 of)), L = floor(E / K), so that the series' bars sit side by side."""
+    step = episodes // groups
+    k = np.arange(1, groups)
+    points = np.floor(k * step + series * step / (2 * of) + 0.5).astype(int)  # MATLAB's round (half up, positive)
+    return np.clip(points, 1, episodes) - 1
+
+
+def band(train: pd.DataFrame, column: str, look: Look) -> pd.DataFrame:
+    """Per episode: the smoothed mean over runs (``mean``), and where the look draws a band its edges
+    (``lo``, ``hi``: from each run's smoothed curve, the 95 % percentile-bootstrap CI of their mean,
+    :data:`FIGURE_RESAMPLES` resamples of whole runs, seeded, or mean +- one SD over runs), or for
+    error bars the SD over runs of each episode (``sd``, ddof = 1, as MATLAB's ``std``)."""
     per_run = train.pivot_table(index="episode", columns="run", values=column, aggfunc="mean").sort_index()
-    per_run = per_run.rolling(window, min_periods=1).mean()
-    mean = per_run.mean(axis=1)
-    if kind == "sd":
-        sd = per_run.std(axis=1, ddof=1).fillna(0.0)
-        lo, hi = mean - sd, mean + sd
+    values = per_run.to_numpy().T  # runs x episodes
+    mean = look.smooth(np.nanmean(values, axis=0))
+    out = pd.DataFrame({"mean": mean}, index=per_run.index)
+    if look.band == "sd_bars":
+        out["sd"] = np.nan_to_num(np.nanstd(values, axis=0, ddof=1)) if len(values) > 1 else 0.0
+        return out
+    runs = look.smooth(np.nan_to_num(values)) if look.smoother == "rloess" else per_run.rolling(
+        look.window, min_periods=1).mean().to_numpy().T
+    if look.smoother == "moving":
+        out["mean"] = runs.mean(axis=0)  # the same line, the moving average being linear
+    if look.band == "sd":
+        sd = np.nan_to_num(runs.std(axis=0, ddof=1)) if len(runs) > 1 else np.zeros(runs.shape[1])
+        out["lo"], out["hi"] = out["mean"] - sd, out["mean"] + sd
     else:
-        lo, hi = stats.bootstrap_means(per_run.to_numpy().T, resamples=FIGURE_RESAMPLES)
-    return pd.DataFrame({"mean": mean, "lo": np.asarray(lo), "hi": np.asarray(hi)}, index=per_run.index)
+        lo, hi = stats.bootstrap_means(runs, resamples=FIGURE_RESAMPLES)
+        out["lo"], out["hi"] = np.asarray(lo), np.asarray(hi)
+    return out
 
 
-def band_caption(kind: str) -> str:
-    return "band = 95 % bootstrap CI of the mean over runs" if kind == "ci" else "band = ± 1 SD over runs"
+def band_caption(look: Look) -> str:
+    return {"sd_bars": "bars = ± 1 SD over runs", "ci": "band = 95 % bootstrap CI of the mean over runs",
+            "sd": "band = ± 1 SD over runs"}[look.band]
+
+
+def smoother_caption(look: Look) -> str:
+    if look.smoother == "rloess":
+        share = f"{100 * look.span:g} %" if look.span < 1 else f"{look.span:g} episodes"
+        return f"robust loess over {share} of the episodes"
+    return f"{look.window}-episode moving average"
 
 
 # Which way is better is not obvious for t_DP: an episode that loses the ball early is short.
@@ -98,8 +143,8 @@ def runs_caption(series) -> str:
     return f"{n} run{'s' if counts[-1] > 1 else ''} each; "
 
 
-def caption(series, window: int, kind: str) -> str:
-    return f"({window}-episode moving average of {runs_caption(series)}{band_caption(kind)})"
+def caption(series, look: Look) -> str:
+    return f"({smoother_caption(look)} of the mean of {runs_caption(series)}{band_caption(look)})"
 
 
 def note_t_dp(fig, columns) -> None:
@@ -115,12 +160,21 @@ def fit(text: str, fig, fontsize: float) -> str:
     return "\n".join(textwrap.fill(line, width) for line in text.split("\n"))
 
 
-def draw_series(ax, train: pd.DataFrame, column: str, window: int, label: str, color, style: str = "-",
-                kind: str = "ci") -> None:
-    b = band(train, column, window, kind)
+def draw_series(ax, train: pd.DataFrame, column: str, look: Look, label: str, color, style: str = "-",
+                series: int = 0, of: int = 1) -> None:
+    """One configuration's smoothed mean curve, with its bars (series ``series`` of ``of`` on these axes) or band."""
+    b = band(train, column, look)
     lo, hi = LIMITS.get(column, (None, None))
     ax.plot(b.index, b["mean"], color=color, linestyle=style, linewidth=1.6, label=label)
-    ax.fill_between(b.index, b["lo"].clip(lo, hi), b["hi"].clip(lo, hi), color=color, alpha=0.15, linewidth=0)
+    if look.band == "sd_bars":
+        at = bar_points(len(b), series, of)
+        m, sd = b["mean"].to_numpy()[at], np.broadcast_to(b["sd"].to_numpy(), (len(b),))[at]
+        below = np.minimum(sd, m - lo) if lo is not None else sd
+        above = np.minimum(sd, hi - m) if hi is not None else sd
+        ax.errorbar(b.index.to_numpy()[at], m, yerr=[np.maximum(below, 0), np.maximum(above, 0)], fmt=".",
+                    color=color, markersize=4, elinewidth=0.9, capsize=2)
+    else:
+        ax.fill_between(b.index, b["lo"].clip(lo, hi), b["hi"].clip(lo, hi), color=color, alpha=0.15, linewidth=0)
 
 
 def curves(
@@ -128,11 +182,10 @@ def curves(
     columns: list[str],
     path: Path,
     title: str,
-    window: int,
+    look: Look,
     colors: dict[str, object] | None = None,
     hlines: dict[str, list[tuple[float, str]]] | None = None,
     notes: dict[str, str] | None = None,
-    band: str = "ci",
 ) -> Path:
     """A grid of learning curves: one row per measure in ``columns``, one column per panel.
 
@@ -149,7 +202,7 @@ def curves(
             ax = axes[i][j]
             for n, (label, train) in enumerate(series.items()):
                 color = (colors or {}).get(label, palette[n % len(palette)])
-                draw_series(ax, train, column, window, label, color, LINE_STYLES[n % len(LINE_STYLES)], band)
+                draw_series(ax, train, column, look, label, color, LINE_STYLES[n % len(LINE_STYLES)], n, len(series))
             _reference_lines(ax, (hlines or {}).get(column, []))
             if j == 0:
                 ax.set_ylabel(AXIS_LABELS.get(column, column))
@@ -159,7 +212,7 @@ def curves(
                 note = (notes or {}).get(panel)
                 ax.set_title(panel + (f"\n{note}" if note else ""), fontsize=11)
         axes[0][j].legend(loc="best", fontsize=8, framealpha=0.85)
-    fig.suptitle(fit(f"{title}\n{caption([t for _, sr in panels for t in sr.values()], window, band)}", fig, 12),
+    fig.suptitle(fit(f"{title}\n{caption([t for _, sr in panels for t in sr.values()], look)}", fig, 12),
                  fontsize=12)
     note_t_dp(fig, columns)
     return save(fig, path, pdf=True)
@@ -170,13 +223,15 @@ def grid(
     columns: list[str],
     path: Path,
     title: str,
-    window: int,
+    look: Look,
     colors: dict[str, object] | None = None,
     hlines: dict[str, list[tuple[float, str]]] | None = None,
     ncols: int = 2,
-    band: str = "ci",
+    fitness: dict | None = None,
 ) -> Path:
-    """One axes per measure in ``columns`` (``ncols`` to a row), every series on each."""
+    """One axes per measure in ``columns`` (``ncols`` to a row), every series on each. ``fitness``
+    draws the ``"fitness"`` axes from given curves instead of the rows: ``{"curves": {label: F per
+    episode}, "crossings": {label: episode or None}, "threshold": F}``, each crossing marked."""
     sns.set_theme(style="whitegrid", context="notebook")
     nrows = -(-len(columns) // ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(5.6 * ncols + 0.4, 3.2 * nrows + 0.9), squeeze=False,
@@ -186,7 +241,11 @@ def grid(
     for ax, column in zip(flat, columns):
         for n, (label, train) in enumerate(series.items()):
             color = (colors or {}).get(label, palette[n % len(palette)])
-            draw_series(ax, train, column, window, label, color, LINE_STYLES[n % len(LINE_STYLES)], band)
+            style = LINE_STYLES[n % len(LINE_STYLES)]
+            if column == "fitness" and fitness is not None:
+                _fitness_series(ax, fitness, label, color, style)
+            else:
+                draw_series(ax, train, column, look, label, color, style, n, len(series))
         _reference_lines(ax, (hlines or {}).get(column, []))
         ax.set_ylabel(AXIS_LABELS.get(column, column))
         ax.set_xlabel("episode")
@@ -194,21 +253,36 @@ def grid(
     for ax in flat[len(columns):]:
         ax.set_visible(False)
     flat[0].legend(loc="best", fontsize=8, framealpha=0.85)
-    fig.suptitle(fit(f"{title}\n{caption(series.values(), window, band)}", fig, 12), fontsize=12)
+    if fitness is not None and "fitness" in columns:
+        ax = flat[columns.index("fitness")]
+        ax.legend(loc="upper right", fontsize=8, framealpha=0.85,
+                  title=f"reaches F = {fitness['threshold']:g}", title_fontsize=8)
+    fig.suptitle(fit(f"{title}\n{caption(series.values(), look)}", fig, 12), fontsize=12)
     note_t_dp(fig, columns)
     return save(fig, path, pdf=True)
+
+
+def _fitness_series(ax, fitness: dict, label: str, color, style: str) -> None:
+    """F of one method's smoothed mean curves; its crossing of the threshold marked, and named with its
+    episode (or "never") in the axes' legend."""
+    f = np.asarray(fitness["curves"][label], dtype=float)
+    at = fitness["crossings"].get(label)
+    name = f"{label}: {'never' if at is None else f'episode {at}'}"
+    ax.plot(np.arange(1, len(f) + 1), f, color=color, linestyle=style, linewidth=1.6, label=name)
+    if at is not None:
+        ax.plot([at], [f[at - 1]], marker="o", markersize=6, color=color, markeredgecolor="black", zorder=5)
 
 
 def _reference_lines(ax, lines: list[tuple[float, str]]) -> None:
     for value, text in lines:
         ax.axhline(value, color="0.35", linewidth=0.9, linestyle=(0, (4, 3)))
-        # Under the line: the curves approach a threshold from above.
-        ax.annotate(text, (1.0, value), xycoords=("axes fraction", "data"), xytext=(-4, -3),
-                    textcoords="offset points", ha="right", va="top", fontsize=8, color="0.3")
+        # Under the line, at the left: the curves approach a threshold from above, later in the episodes.
+        ax.annotate(text, (0.0, value), xycoords=("axes fraction", "data"), xytext=(4, -3),
+                    textcoords="offset points", ha="left", va="top", fontsize=8, color="0.3")
 
 
-def learning_curve(episodes: pd.DataFrame, path: Path, title: str = "", window: int = 50, band: str = "ci") -> None:
-    """t_DP and %t_FS against episode (moving average), a band over runs."""
+def learning_curve(episodes: pd.DataFrame, path: Path, title: str = "", look: Look = Look()) -> None:
+    """t_DP and %t_FS against episode (smoothed mean over runs, bars or a band over runs)."""
     train = episodes[episodes["phase"] == "train"]
     if train.empty:
         return
@@ -218,7 +292,7 @@ def learning_curve(episodes: pd.DataFrame, path: Path, title: str = "", window: 
     palette = sns.color_palette("tab10" if len(series) <= 10 else "husl", len(series))
     for ax, col in zip(axes, ("t_dp", "pct_t_fs")):
         for n, (label, g) in enumerate(series.items()):
-            draw_series(ax, g, col, window, label, palette[n], kind=band)
+            draw_series(ax, g, col, look, label, palette[n], series=n, of=len(series))
         ax.set_ylabel(AXIS_LABELS[col])
         ax.set_xlabel("episode")
     if len(series) <= 6:
@@ -227,7 +301,7 @@ def learning_curve(episodes: pd.DataFrame, path: Path, title: str = "", window: 
         handles, labels = axes[0].get_legend_handles_labels()
         fig.legend(handles, labels, loc="outside lower center", ncol=min(4, len(series)), fontsize=8)
         fig.set_figheight(4 + 0.22 * -(-len(series) // 4))
-    fig.suptitle(fit(f"{title}: learning curve {caption(series.values(), window, band)}", fig, 12))
+    fig.suptitle(fit(f"{title}: learning curve {caption(series.values(), look)}", fig, 12))
     note_t_dp(fig, ("t_dp",))
     save(fig, path)
 

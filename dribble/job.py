@@ -489,9 +489,10 @@ class Job:
         curve = episodes[CURVE_COLUMNS] if cfg.figures and len(episodes) else None
         del episodes  # the figure reads a few columns: the full rows are not held while it is drawn
         if curve is not None:
-            from .figures import learning_curve
+            from .figures import Look, learning_curve
 
-            learning_curve(curve, self.dir / "learning_curve.png", title=self.method, band=cfg.report.band)
+            look = Look(smoother=cfg.report.smoother, span=cfg.report.span, window=cfg.fitness.smooth, band=cfg.report.band)
+            learning_curve(curve, self.dir / "learning_curve.png", title=self.method, look=look)
             if (self.dir / "learning_curve.png").exists():  # not drawn for a job without training rows
                 written.append("learning_curve.png")
             del curve

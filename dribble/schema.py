@@ -16,7 +16,9 @@ from .config import field, finite, length, nonneg, nonneg_int, one_of, positive,
 
 ENGINES = ("auto", "fast", "reference")
 TABLE2_ROWS = ("test", "learning")  # evaluate.table2_row: how a method's per-row Table 2 row is computed
-BANDS = ("ci", "sd")  # report.band
+BANDS = ("sd_bars", "ci", "sd")  # report.band
+SMOOTHERS = ("rloess", "moving")  # report.smoother
+CROSSINGS = ("after_peak", "first")  # fitness.crossing
 MAX_SEED = 2**63 - 1  # the seed column of every table is int64
 
 
@@ -64,20 +66,45 @@ class EvaluateConfig:
         return None if window[0] <= window[1] <= episodes else f"[first, last] with 1 <= first <= last <= {episodes}"
 
 
+def _t_max(v: Any) -> str | None:
+    if v == "compared":
+        return None
+    return positive(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else "'compared' or a positive number"
+
+
+def _span(v: Any) -> str | None:
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and (0 < v < 1 or (v >= 1 and float(v).is_integer()))
+    return None if ok else "a fraction of the episodes in (0, 1) or a whole number of episodes"
+
+
 @dataclass
 class FitnessConfig:
-    t_dp_max: float = field(100.0, check=positive)  # t_DP,max of the paper's eq. (1), seconds
-    # the paper's; MODEL.md's calibrated one; ours (README, Results)
+    """The global fitness F (eq. 1) and its time to threshold (MODEL.md, Fitness and figures)."""
+
+    # t_DP,max of the per-episode F column of the tables (seconds); the report's F uses t_max
+    t_dp_max: float = field(100.0, check=positive)
+    # the report's t_DP,max: compared (the largest smoothed mean t_DP over the configurations one figure or
+    # claim compares, as the authors) or a number of seconds
+    t_max: Any = field("compared", check=_t_max)
+    # after_peak: the first episode at or after the curve's highest F with F <= threshold (the authors');
+    # first: the first episode with F <= threshold
+    crossing: str = field("after_peak", check=one_of(*CROSSINGS))
+    # the paper's (judged); two more shown as information
     thresholds: List[float] = field(check=_finite_list, factory=lambda: [0.12, 0.20, 0.40])
-    smooth: int = field(50, check=positive_int)  # moving-average window (episodes) before the threshold test
+    smooth: int = field(50, check=positive_int)  # moving-average window (episodes): report.smoother=moving, asymptote
 
 
 @dataclass
 class ReportConfig:
     """How a sweep's report draws its figures."""
 
-    # the figures' band: ci (95 % bootstrap CI of the mean over runs) or sd (one SD over runs)
-    band: str = field("ci", check=one_of(*BANDS))
+    # the figures' spread: sd_bars (error bars of the SD over runs at 9 points, as the authors drew them),
+    # ci (a band: the 95 % bootstrap CI of the mean over runs) or sd (a band of one SD over runs)
+    band: str = field("sd_bars", check=one_of(*BANDS))
+    # the curves' smoother: rloess (MATLAB's smooth(y, span, 'rloess'), the authors') or moving
+    # (a trailing moving average of fitness.smooth episodes)
+    smoother: str = field("rloess", check=one_of(*SMOOTHERS))
+    span: float = field(0.05, check=_span)  # rloess: the fraction of the episodes in each window (or a count)
 
 
 @dataclass

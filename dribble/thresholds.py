@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .measures import FINAL_WINDOW_START, final_window  # a run's final value: its mean over ceil(0.7 K)..K
+from .measures import FINAL_WINDOW_START, final_window, fitness  # a run's final value: its mean over ceil(0.7 K)..K
 
 
 def mean_curve(train: pd.DataFrame, column: str, smooth: int = 1) -> pd.Series:
@@ -60,26 +60,77 @@ def reward_score(train: pd.DataFrame, start: float = FINAL_WINDOW_START) -> floa
     return sum(final_value(train, c, start) for c in ("reward_x", "reward_y", "reward_theta"))
 
 
-def crossing_direction(curves: list[pd.Series]) -> str | None:
-    """"down" when the curves end below where they start (the printed F falls as learning
-    proceeds: episodes get longer), "up" when above. Pooled over curves so that one sweep uses a
-    single direction for every method; None when no curve has two points to compare."""
-    moving = [c for c in curves if len(c) >= 2]
-    if not moving:
-        return None
-    change = sum(float(c.iloc[-1] - c.iloc[0]) for c in moving)
-    return "down" if change < 0 else "up"
+# -- the global fitness and its time to threshold, as the authors computed them (MODEL.md) ---------
+T_MAX_RULES = ("compared",)         # fitness.t_max: a rule, or a number of seconds
+CROSSINGS = ("after_peak", "first")  # fitness.crossing
 
 
-def time_to_threshold(curve: pd.Series, threshold: float, direction: str) -> int | None:
-    """First episode at which the smoothed curve reaches the threshold (<= for "down", >= for
-    "up"), Taylor & Stone's time to threshold; None when it never does within the episodes run."""
-    if direction not in ("down", "up"):
-        raise ValueError(f"direction={direction!r}: expected 'down' or 'up'")
-    hit = curve <= threshold if direction == "down" else curve >= threshold
-    if not hit.any():
-        return None
-    return int(hit.idxmax())
+def resolve_t_max(t_max, t_curves) -> float:
+    """t_DP,max of eq. (1): ``"compared"``, the largest value of the (smoothed) t_DP curves compared
+    (the authors' Figure 5: the largest smoothed t over its three curves), or a number."""
+    if isinstance(t_max, str):
+        if t_max != "compared":
+            raise ValueError(f"t_max={t_max!r}: expected 'compared' or a positive number of seconds")
+        peaks = [float(np.max(c)) for c in t_curves if np.size(c)]
+        if not peaks:
+            raise ValueError("t_max='compared': no t_DP curve to compare")
+        return max(peaks)
+    value = float(t_max)
+    if not (value > 0 and np.isfinite(value)):
+        raise ValueError(f"t_max={t_max!r}: expected 'compared' or a positive number of seconds")
+    return value
+
+
+def crossings(f, threshold: float, crossing: str = "after_peak") -> np.ndarray:
+    """The episode (1-based) at which each row of ``f`` (F curves, one value per episode) reaches
+    ``threshold`` from above, F being a quantity to minimise: ``after_peak``, the first episode at or
+    after the curve's highest F (its first maximum) with F <= threshold, as the authors timed
+    Figure 5; ``first``, the first episode with F <= threshold. +inf where the curve never does."""
+    if crossing not in CROSSINGS:
+        raise ValueError(f"crossing={crossing!r}: expected one of {', '.join(CROSSINGS)}")
+    f = np.atleast_2d(np.asarray(f, dtype=float))
+    hit = f <= threshold
+    if crossing == "after_peak":
+        hit &= np.arange(f.shape[1])[None, :] >= np.argmax(f, axis=1)[:, None]
+    return np.where(hit.any(axis=1), hit.argmax(axis=1) + 1.0, np.inf)
+
+
+def time_to_threshold(curves, threshold: float = 0.12, *, t_max="compared", crossing: str = "after_peak",
+                      smooth: bool = False, span: float = 0.05) -> dict:
+    """The episode at which each method's global fitness F reaches ``threshold``, by the authors' rules.
+
+    ``curves``: ``{name: (t_dp, pct_t_fs)}``, the mean curves of the methods compared, one value per
+    episode from episode 1 (t_DP in any unit of time: F only sees t / t_max). ``smooth=True``
+    smooths each curve with MATLAB's ``smooth(y, span, 'rloess')`` first (:func:`dribble.smoothing.rloess`);
+    ``smooth=False`` takes curves already smoothed. F = 1/2 [(1 - t_DP / t_max) + %t_FS / 100] (eq. 1)
+    with ``t_max="compared"``, the largest smoothed t_DP over all the curves given (or a number, in
+    the unit of t_dp); the time is the first episode at or after the curve's highest F at which
+    F <= threshold (``crossing="after_peak"``) or the first episode with F <= threshold
+    (``crossing="first"``). Returns ``{name: episode, or None where F never reaches it}``.
+
+    On the authors' own Figure 5 curves (``AAAI-15/Best.fig``) this gives the paper's 331, 1242 and 838
+    episodes for NASh, DL and CoSh (README, "Time to threshold on curves of your own").
+    """
+    from .smoothing import rloess
+
+    if not curves:
+        return {}
+    prepared = {}
+    for name, pair in curves.items():
+        try:
+            t, pct = (np.asarray(v, dtype=float) for v in pair)
+        except (TypeError, ValueError):
+            raise ValueError(f"curves[{name!r}]: expected a pair (t_dp, pct_t_fs) of equal-length sequences") from None
+        if t.ndim != 1 or t.shape != pct.shape or not len(t):
+            raise ValueError(f"curves[{name!r}]: expected a pair (t_dp, pct_t_fs) of equal-length 1-D sequences, "
+                             f"got shapes {t.shape} and {pct.shape}")
+        prepared[name] = (rloess(t, span), rloess(pct, span)) if smooth else (t, pct)
+    top = resolve_t_max(t_max, [t for t, _ in prepared.values()])
+    out = {}
+    for name, (t, pct) in prepared.items():
+        at = crossings(fitness(t, pct, top), threshold, crossing)[0]
+        out[name] = int(at) if np.isfinite(at) else None
+    return out
 
 
 def settle_episode(curve: pd.Series, band: float = 0.1) -> int | None:
@@ -140,20 +191,6 @@ def smooth_rows(values: np.ndarray, smooth: int) -> np.ndarray:
     out = c[..., w - 1:].copy()
     out[..., 1:] -= c[..., : -w]
     return out / w
-
-
-def run_times_to_threshold(train: pd.DataFrame, threshold: float, direction: str, smooth: int) -> pd.Series:
-    """Each run's time to threshold: the first episode where that run's own smoothed F (trailing
-    ``smooth``-episode window, full windows only) reaches the threshold; +inf when it never does
-    within the episodes run (index: run)."""
-    if direction not in ("down", "up"):
-        raise ValueError(f"direction={direction!r}: expected 'down' or 'up'")
-    curves = run_curves(train, "fitness")
-    s = smooth_rows(curves.to_numpy(), smooth)
-    episodes = curves.columns.to_numpy()[curves.shape[1] - s.shape[1]:]
-    hit = s <= threshold if direction == "down" else s >= threshold
-    first = np.where(hit.any(axis=1), episodes[hit.argmax(axis=1)].astype(float), np.inf)
-    return pd.Series(first, index=curves.index, name=f"reach_{threshold:g}")
 
 
 def settle_episodes(curves: np.ndarray, episodes: np.ndarray, band: float = 0.1) -> np.ndarray:

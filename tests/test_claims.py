@@ -70,9 +70,9 @@ def verdicts(df: pd.DataFrame) -> dict[str, report.Claim]:
     settings = report.Settings(smooth=20, thresholds=(0.12, 0.30))
     configs = report.configurations(df)
     table = report.table2(configs, settings.window, per_row=True)
-    direction = report.fitness_direction(configs, settings.smooth) or "down"
-    training = report.training_table(configs, settings.smooth, settings.thresholds, direction)
-    return {c.key: c for c in report.claims(configs, table, training, settings, direction)}
+    fit = report.sweep_fitness(configs, settings)
+    training = report.training_table(configs, settings, fit)
+    return {c.key: c for c in report.claims(configs, table, training, settings, fit)}
 
 
 @pytest.fixture(scope="module")

@@ -148,7 +148,11 @@ def test_claims_needing_other_configurations_are_not_checked(verdicts):
 
 
 def test_fitness_falls_as_learning_proceeds(configs):
-    assert report.fitness_direction(configs, smooth=50) == "down"
+    # F of Figure 5's methods, as the authors computed it, ends below where its curve peaks
+    fit = report.sweep_fitness(configs, report.Settings())
+    for c in report.compared(configs):
+        f = fit.mean[c.label]
+        assert f[-1] < f.max()
 
 
 def test_summary_reports_every_claim_with_verdict_n_ci_and_test(sweep):

@@ -134,35 +134,6 @@ def test_mean_curve_averages_runs_then_keeps_full_windows_only():
     assert list(th.mean_curve(df, "t_dp", smooth=50).index) == [6]
 
 
-FALLING = [1.0, 0.8, 0.6, 0.5, 0.4, 0.45]
-RISING = [0.45, 0.4, 0.5, 0.6, 0.8, 1.0]
-
-
-@pytest.mark.parametrize("values, direction, threshold, expected", [
-    (FALLING, "down", 0.5, 4),     # the first episode at or below
-    (FALLING, "down", 1.0, 1),
-    (FALLING, "down", 0.05, None),  # never within the episodes run
-    (RISING, "up", 0.8, 5),        # the first episode at or above
-    (RISING, "up", 1.5, None),
-])
-def test_time_to_threshold_is_the_first_episode_reaching_it(values, direction, threshold, expected):
-    curve = pd.Series(values, index=range(1, len(values) + 1))
-    assert th.time_to_threshold(curve, threshold, direction) == expected
-
-
-def test_time_to_threshold_rejects_an_unknown_direction():
-    with pytest.raises(ValueError, match="direction"):
-        th.time_to_threshold(pd.Series([1.0]), 0.5, "sideways")
-
-
-def test_crossing_direction_follows_the_pooled_change():
-    falling = pd.Series([0.8, 0.3])
-    rising_a_little = pd.Series([0.2, 0.25])
-    assert th.crossing_direction([falling, rising_a_little]) == "down"
-    assert th.crossing_direction([rising_a_little]) == "up"
-    assert th.crossing_direction([pd.Series([0.5])]) is None  # one point: no direction
-
-
 def test_ratio_is_nan_when_either_never_crossed():
     assert th.ratio(331, 1244) == pytest.approx(0.266, abs=1e-3)
     assert math.isnan(th.ratio(None, 100)) and math.isnan(th.ratio(100, None))
@@ -238,7 +209,7 @@ def test_source_ordering_claim_checks_the_three_sources():
     configs = report.configurations(pd.concat(parts))
     settings = report.Settings(window=(1, 10))
     table = report.table2(configs, settings.window)
-    claims = report.claims(configs, table, report.training_table(configs, 50, (0.12,), "down"), settings, "down")
+    claims = report.claims(configs, table, report.training_table(configs, settings), settings)
     sources = next(c for c in claims if c.text.startswith("Sources"))
     assert sources.status == "reproduced" and sources.unit == report.EPISODES and sources.n == 10
     assert next(c for c in claims if c.key == "sources_slow").status == "reproduced"
@@ -267,7 +238,7 @@ def test_claims_and_table2_find_the_papers_rows_by_identity_not_by_label(tmp_pat
         configs = report.configurations(_table2_sweep(labels))
         settings = report.Settings(window=(1, 10))
         table = report.table2(configs, settings.window)
-        claims = report.claims(configs, table, report.training_table(configs, 50, (0.12,), "down"), settings, "down")
+        claims = report.claims(configs, table, report.training_table(configs, settings), settings)
         verdicts[bool(labels)] = {c.key: c.status for c in claims if c.key in ("drl_vs_rlflc", "sources_fast",
                                                                                "sources_slow")}
     assert verdicts[False] == verdicts[True] == {"drl_vs_rlflc": "reproduced", "sources_fast": "reproduced",
@@ -280,45 +251,64 @@ def test_claims_and_table2_find_the_papers_rows_by_identity_not_by_label(tmp_pat
     assert "41.55 ± 0.44" in next(line for line in md if line.startswith("| Slow source"))  # the fast source's
 
 
+# F = 0.5 (1 - t/100) with no faults and t_max = 100 s: 0.5 while t_DP = 0, 0 once t_DP = 100.
+MOVING_1 = dict(smoother="moving", smooth=1, t_max=100.0)
+
+
 def test_threshold_claim_uses_each_methods_pick():
-    fast, slow = (lambda r, e: 0 if e >= 3 else 100), (lambda r, e: 0 if e >= 9 else 100)
-    # F = 0.5 (1 - t/100) with no faults: 0 while t_DP = 100, 0.5 once t_DP = 0.  Direction "up".
-    parts = [rows("NASh optimistic", 0, t_dp=fast, pct=lambda r, e: 0),
-             rows("DL zeros", 1, t_dp=slow, pct=lambda r, e: 0),
-             rows("CoSh pessimistic", 2, t_dp=lambda r, e: 0 if e >= 6 else 100, pct=lambda r, e: 0)]
+    def falls_at(k):
+        return lambda r, e: 100 if e >= k else 0
+
+    parts = [rows("NASh optimistic", 0, episodes=2000, t_dp=falls_at(3), pct=lambda r, e: 0),
+             rows("DL zeros", 1, episodes=2000, t_dp=falls_at(9), pct=lambda r, e: 0),
+             rows("CoSh pessimistic", 2, episodes=2000, t_dp=falls_at(6), pct=lambda r, e: 0)]
     configs = report.configurations(pd.concat(parts))
-    direction = report.fitness_direction(configs, smooth=1)
-    assert direction == "up"
-    training = report.training_table(configs, 1, (0.25,), direction).set_index("method")
+    settings = report.Settings(thresholds=(0.12, 0.25), **MOVING_1)
+    fit = report.sweep_fitness(configs, settings)
+    training = report.training_table(configs, settings, fit).set_index("method")
     assert training.loc["NASh optimistic", "reach_0.25"] == 3
     assert training.loc["DL zeros", "reach_0.25"] == 9
-    settings = report.Settings(smooth=1, thresholds=(0.25,))
-    claims = {c.key: c for c in report.claims(configs, pd.DataFrame(), training.reset_index(), settings, direction)}
-    # Every run alike: each ratio of median per-run times is exact, its CI a point, and not the paper's
-    assert claims["nash_over_dl_0.25"].ci.startswith("ratio of median times (%) 33.3 [33.3, 33.3]")
-    assert claims["nash_over_cosh_0.25"].ci.startswith("ratio of median times (%) 50.0 [50.0, 50.0]")
-    assert claims["nash_over_dl_0.25"].status == claims["nash_over_cosh_0.25"].status == "contradicted"
+    claims = {c.key: c for c in report.claims(configs, pd.DataFrame(), training.reset_index(), settings, fit)}
+    # Every run alike: each ratio of the mean curves' times is exact, its CI a point, and not the paper's
+    assert claims["nash_over_dl"].ci.startswith("ratio of the mean curves' times (%) 33.3 [33.3, 33.3]")
+    assert claims["nash_over_cosh"].ci.startswith("ratio of the mean curves' times (%) 50.0 [50.0, 50.0]")
+    assert claims["nash_over_dl"].status == claims["nash_over_cosh"].status == "contradicted"
+    # at a threshold other than the paper's: measured, shown, not judged
+    assert claims["nash_over_dl_0.25"].status == "information" and claims["nash_over_dl_0.25"].needed is None
+
+
+def test_threshold_claims_are_not_checked_on_short_runs():
+    parts = [rows(m, j, episodes=100, t_dp=lambda r, e: e) for j, m in
+             enumerate(["NASh optimistic", "DL zeros", "CoSh pessimistic"])]
+    configs = report.configurations(pd.concat(parts))
+    settings = report.Settings()
+    fit = report.sweep_fitness(configs, settings)
+    claims = {c.key: c for c in report.claims(configs, pd.DataFrame(), pd.DataFrame(), settings, fit)}
+    for key in ("nash_reach", "nash_over_dl", "nash_over_cosh"):
+        assert claims[key].status == "not checked" and "too few episodes" in claims[key].ours
 
 
 def test_time_to_threshold_per_run_counts_the_runs_that_never_reach_it():
-    # run r reaches F >= 0.25 at episode 3 + 2 r; run 3 never does
-    t_dp = lambda r, e: 0 if (r < 3 and e >= 3 + 2 * r) else 100  # noqa: E731
+    # run r reaches F <= 0.25 at episode 3 + 2 r; run 3 never does
+    t_dp = lambda r, e: 100 if (r < 3 and e >= 3 + 2 * r) else 0  # noqa: E731
     df = rows("NASh optimistic", 0, runs=4, episodes=12, t_dp=t_dp, pct=lambda r, e: 0)
-    times = th.run_times_to_threshold(df, 0.25, "up", smooth=1)
-    assert list(times) == [3.0, 5.0, 7.0, math.inf]
-    training = report.training_table(report.configurations(df), 1, (0.25,), "up").iloc[0]
+    settings = report.Settings(thresholds=(0.25,), **MOVING_1)
+    configs = report.configurations(df)
+    fit = report.fitness(list(configs.values()), settings)
+    assert list(fit.run_crossings("NASh optimistic", 0.25, "after_peak")) == [3.0, 5.0, 7.0, math.inf]
+    training = report.training_table(configs, settings, fit).iloc[0]
     assert training["reach_runs_0.25"] == 3 and training["reach_median_0.25"] == 6.0
     assert training["reach_lo_0.25"] >= 3.0 and training["reach_hi_0.25"] == math.inf
 
 
 def test_training_table_gives_runs_se_and_a_bootstrap_ci_of_each_mean():
     df = rows("DL zeros", 0, runs=8, episodes=10, t_dp=lambda r, e: 50.0 + r)
-    r = report.training_table(report.configurations(df), 3, (0.12,), "down").iloc[0]
+    r = report.training_table(report.configurations(df), report.Settings(smooth=3)).iloc[0]
     per_run = 50.0 + np.arange(8)
     assert r["runs"] == 8 and r["t_dp"] == pytest.approx(per_run.mean())
     assert r["t_dp_se"] == pytest.approx(per_run.std(ddof=1) / math.sqrt(8))
     assert r["t_dp_lo"] < per_run.mean() < r["t_dp_hi"]
-    again = report.training_table(report.configurations(df), 3, (0.12,), "down").iloc[0]
+    again = report.training_table(report.configurations(df), report.Settings(smooth=3)).iloc[0]
     assert (again["t_dp_lo"], again["t_dp_hi"]) == (r["t_dp_lo"], r["t_dp_hi"])  # seeded
 
 

@@ -19,6 +19,7 @@ IDENTITY = ("learner", "transfer", "q_init", "source")  # a method as the plugin
 # Section 6 of the paper, as numbers (those its text states; differences of Table 2 rows come from table2.csv).
 CLAIMS = {
     "threshold": 0.12,              # F threshold of the time-to-threshold claim
+    "episodes": 2000,               # the learning runs' length the times are read off (Figure 5)
     "nash_episodes": 331,           # NASh optimistic's time to threshold (episodes)
     "nash_over_dl": 0.266,          # ... as a fraction of DL zeros' time
     "nash_over_cosh": 0.395,        # ... and of CoSh pessimistic's

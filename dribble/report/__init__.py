@@ -17,6 +17,7 @@ Files written into the sweep folder:
 One module a job: :mod:`.configuration` (each job's configuration, found by its identity, never
 its label), :mod:`.tables` (Table 2, the training table), :mod:`.paper_figures` (figures 2-5),
 :mod:`.paper_claims` (the claims as hypotheses, their numbers from :mod:`dribble.reference`),
+:mod:`.fitness` (the global fitness F and its time to threshold, as the authors computed them),
 :mod:`.summary` (summary.md), :mod:`.settings` (what the report reads from the sweep's config);
 this one writes the files.
 """
@@ -28,24 +29,35 @@ from pathlib import Path
 
 import pandas as pd
 
-from .configuration import (FAMILY_ORDER, PAPER_BEST, Q_ORDER, SOURCE_ORDER, Configuration, best_of,
+from .configuration import (FAMILY_ORDER, PAPER_BEST, Q_ORDER, SOURCE_ORDER, Configuration, best_of, compared,
                             configurations, identical_families, learned, swept_columns)
-from .paper_claims import (BY_CONSTRUCTION, CONTRADICTED, EPISODES, NOT_CHECKED, REPRODUCED, RUNS, UNDECIDED, Claim,
-                           Comparison, claims, claims_frame, claims_markdown)
+from .fitness import Fitness, fitness
+from .paper_claims import (BY_CONSTRUCTION, CONTRADICTED, EPISODES, INFORMATION, NOT_CHECKED, REPRODUCED, RUNS,
+                           UNDECIDED, Claim, Comparison, claims, claims_frame, claims_markdown)
 from .paper_figures import draw, draw_figures
 from .settings import Settings
 from .summary import invariance_markdown, summary_markdown
-from .tables import (fitness_direction, paper_table, run_level, table2, table2_episodes, table2_markdown,
-                     training_table)
+from .tables import paper_table, run_level, table2, table2_episodes, table2_markdown, training_table
 
 # What ``from dribble.report import X`` gives: the entry point and the parts a caller composes.
-__all__ = ["BY_CONSTRUCTION", "CONTRADICTED", "EPISODES", "FAMILY_ORDER", "NOT_CHECKED", "PAPER_BEST", "Q_ORDER",
-           "REPRODUCED", "RUNS", "SOURCE_ORDER", "UNDECIDED", "Claim", "Comparison", "Configuration", "Settings",
-           "best_of", "claims", "claims_frame", "claims_markdown", "configurations", "draw", "draw_figures",
-           "fitness_direction", "identical_families", "invariance_markdown", "learned", "report", "run_level",
+__all__ = ["BY_CONSTRUCTION", "CONTRADICTED", "EPISODES", "FAMILY_ORDER", "INFORMATION", "NOT_CHECKED", "PAPER_BEST",
+           "Q_ORDER", "REPRODUCED", "RUNS", "SOURCE_ORDER", "UNDECIDED", "Claim", "Comparison", "Configuration",
+           "Fitness", "Settings", "best_of", "claims", "claims_frame", "claims_markdown", "compared", "configurations",
+           "draw", "draw_figures", "fitness", "identical_families", "invariance_markdown", "learned", "report",
+           "run_level", "sweep_fitness",
            "paper_table", "summary_markdown", "swept_columns", "table2", "table2_episodes", "table2_markdown",
            "training_table"]
 log = logging.getLogger("dribble")
+
+
+def sweep_fitness(configs: dict[str, Configuration], settings: Settings) -> Fitness | None:
+    """F of every trained configuration, t_max taken over Figure 5's comparison (the pick of each
+    method) when the sweep has two of them, else over every trained configuration; None without training."""
+    trained = [c for c in configs.values() if len(c.train)]
+    if not trained:
+        return None
+    picks = compared(configs)
+    return fitness(trained, settings, compared=[c.label for c in picks] if len(picks) >= 2 else None)
 
 
 def report(episodes: pd.DataFrame, out_dir: Path, settings: Settings | None = None,
@@ -63,7 +75,8 @@ def report(episodes: pd.DataFrame, out_dir: Path, settings: Settings | None = No
     if settings.experiment == "default":  # no experiment: a sweep of the user's own
         settings = dataclasses.replace(settings, experiment="")
     configs = configurations(episodes)
-    written: dict[str, Path] = draw(configs, out_dir, settings) if figures else {}
+    fit = sweep_fitness(configs, settings)
+    written: dict[str, Path] = draw(configs, out_dir, settings, fit) if figures else {}
 
     uniform = table2(configs, settings.window)
     table = table2(configs, settings.window, per_row=True)  # the paper's table, each row as it was made
@@ -84,11 +97,9 @@ def report(episodes: pd.DataFrame, out_dir: Path, settings: Settings | None = No
         if figures:
             sim2sim_figure(cross, out_dir / "sim2sim.png")
 
-    measured = fitness_direction(configs, settings.smooth)
-    direction = measured or "down"  # too few episodes to tell: MODEL.md's "F decreases as learning proceeds"
-    training = training_table(configs, settings.smooth, settings.thresholds, direction)
-    claim_list = claims(configs, table, training, settings, direction)
-    text = summary_markdown(configs, table, training, claim_list, settings, measured, out_dir.name)
+    training = training_table(configs, settings, fit)
+    claim_list = claims(configs, table, training, settings, fit)
+    text = summary_markdown(configs, table, training, claim_list, settings, out_dir.name, fit)
     if claim_list:
         atomic_write_text(out_dir / "claims.csv", claims_frame(claim_list).to_csv(index=False))
         written["claims"] = out_dir / "claims.csv"

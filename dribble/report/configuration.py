@@ -128,6 +128,11 @@ def best_of(configs: dict[str, Configuration], family: str) -> Configuration | N
     return max(candidates, key=lambda c: th.reward_score(c.train), default=None)
 
 
+def compared(configs: dict[str, Configuration]) -> list[Configuration]:
+    """Figure 5's comparison: the pick of each method (:func:`best_of`) the sweep has, in the paper's order."""
+    return [c for c in (best_of(configs, f) for f in FAMILY_ORDER) if c is not None]
+
+
 def identical_families(configs: dict[str, Configuration]) -> list[str]:
     """The methods whose runs are identical for every Q initialization the sweep holds."""
     out = []

@@ -11,6 +11,7 @@ from .. import reference
 from .. import stats as st
 from .. import thresholds as th
 from .configuration import FAMILY_ORDER, PAPER_BEST, Q_ORDER, SOURCE_ORDER, Configuration, best_of, find, learned
+from .fitness import RESAMPLES, Fitness, resampled, resampled_crossings
 from .formatting import episodes_text, interval, number, p_value
 from .settings import Settings
 from .tables import paper_index, run_level, table2_episodes
@@ -28,6 +29,7 @@ IDENTICAL_RUNS = ("the three initializations give identical runs (see Q initiali
 
 
 REPRODUCED, CONTRADICTED, UNDECIDED = "reproduced", "contradicted", "undecided"
+INFORMATION = "information"  # a measurement beside a claim (another threshold than the paper's): no verdict
 BY_CONSTRUCTION, NOT_CHECKED = "fails by construction", "not checked"
 RUNS = "runs"                 # the statistical unit: each run's final-window mean (all runs of the method)
 EPISODES = "test episodes"    # the episodes of a Table 2 row: one best run's policy
@@ -39,7 +41,7 @@ class Claim:
     statistic, CI and test the verdict rests on."""
 
     text: str
-    status: str  # reproduced | contradicted | undecided | fails by construction | not checked
+    status: str  # reproduced | contradicted | undecided | fails by construction | not checked | information
     ours: str
     key: str = ""
     n: int | None = None        # samples per group the verdict rests on
@@ -156,9 +158,10 @@ def _paper_d(a: Configuration, b: Configuration, column: str) -> float | None:
 
 
 def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.DataFrame, settings: Settings,
-           direction: str) -> list[Claim]:
+           fit: Fitness | None = None) -> list[Claim]:
     """Every claim of the paper's section 6 as a hypothesis on run-level values (or, for Table 2's
-    claims, on the test episodes of each best run), with its verdict."""
+    claims, on the test episodes of each best run; for the time to threshold, on the mean curves of
+    ``fit``, the F of Figure 5's comparison), with its verdict."""
     out: list[Claim] = []
     paper = reference.CLAIMS
     tested = set(table["method"]) if len(table) else set()
@@ -194,36 +197,9 @@ def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.
         out.append(_best_init_claim(learned(configs, family), family, text))
     out.append(_init_tradeoff_claim(learned(configs, "DL"), runs))
 
-    # Time to threshold, per run, and its ratios (Figure 5).
+    # Time to threshold and its ratios (Figure 5), as the authors timed them.
     picks = {f: best_of(configs, f) for f in FAMILY_ORDER}
-    sign = "<=" if direction == "down" else ">="
-    if all(picks.values()):
-        times = {f: {t: th.run_times_to_threshold(c.train, t, direction, settings.smooth).to_numpy()
-                     for t in settings.thresholds} for f, c in picks.items()}
-
-        def reached(t):
-            return ", ".join(f"{f} {int(np.isfinite(times[f][t]).sum())}/{len(times[f][t])} runs, median "
-                             f"{episodes_text(float(np.median(times[f][t])))}" for f in FAMILY_ORDER)
-
-        for t in settings.thresholds:
-            if t == paper["threshold"]:
-                iv = st.bootstrap(times["NASh"][t], "median")
-                p0 = paper["nash_episodes"]
-                out.append(_value_claim(f"nash_reach_{t:g}", f"NASh reaches F = {t:g} in {p0} episodes", iv, p0,
-                                        p0 / RATIO_FACTOR, p0 * RATIO_FACTOR, RUNS,
-                                        "median over runs of each run's first episode with smoothed F "
-                                        f"{sign} {t:g}", 0, f"per run: {reached(t)}"))
-            for other, key in (("DL", "nash_over_dl"), ("CoSh", "nash_over_cosh")):
-                iv = st.ratio(times["NASh"][t], times[other][t], "median")
-                p0 = paper[key]
-                out.append(_value_claim(f"{key}_{t:g}", f"Threshold F = {t:g}: NASh needs {100 * p0:.1f} % of "
-                                 f"{other}'s episodes to reach it (paper: at F = {paper['threshold']:g})", iv, p0,
-                                 p0 / RATIO_FACTOR, p0 * RATIO_FACTOR, RUNS,
-                                 "ratio of median times (%)", 1, f"per run: {reached(t)}", scale=100.0))
-    else:
-        out.append(Claim(f"NASh reaches the fitness threshold in {paper['nash_episodes']} episodes, "
-                         f"{100 * paper['nash_over_dl']:.1f} % of DL's and {100 * paper['nash_over_cosh']:.1f} % of "
-                         "CoSh's", NOT_CHECKED, "needs trained DL, CoSh and NASh runs", "nash_over_dl"))
+    out += _threshold_claims(picks, fit, settings)
 
     # Table 2: NASh's t_DP against DL's and CoSh's: the test episodes of each best run.
     labels = {f: (c.label if c is not None else None) for f, c in picks.items()}
@@ -296,6 +272,73 @@ def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.
     out += _reward_claims(configs, runs, settings.smooth)
     return out
 
+
+
+def _threshold_claims(picks: dict[str, Configuration | None], fit: Fitness | None, settings: Settings) -> list[Claim]:
+    """NASh's time to threshold and its ratios to DL's and CoSh's (section 6, Figure 5), under the
+    authors' rules (:mod:`.fitness`): the mean curves' times, the CI a bootstrap of the runs (each
+    resample's mean curves smoothed and timed again). Judged at the paper's threshold; the sweep's
+    other thresholds are shown as information."""
+    paper = reference.CLAIMS
+    p_t, need = paper["threshold"], paper["episodes"]
+    texts = {"nash_reach": f"NASh reaches F = {p_t:g} in {paper['nash_episodes']} episodes",
+             "nash_over_dl": f"NASh needs {100 * paper['nash_over_dl']:.1f} % of DL's episodes to reach F = {p_t:g}",
+             "nash_over_cosh": f"NASh needs {100 * paper['nash_over_cosh']:.1f} % of CoSh's episodes to reach F = {p_t:g}"}
+    if not all(picks.values()) or fit is None:
+        return [Claim(text, NOT_CHECKED, "needs trained DL, CoSh and NASh runs", key) for key, text in texts.items()]
+    short = {f: c.episodes for f, c in picks.items() if c.episodes < need}
+    if short:
+        why = (f"too few episodes: the paper's times are read off {need}-episode learning curves, where F rises and "
+               f"then falls (ours: {', '.join(f'{f} {e}' for f, e in short.items())})")
+        return [Claim(text, NOT_CHECKED, why, key) for key, text in texts.items()]
+    labels = {f: c.label for f, c in picks.items()}
+    boot = resampled(list(picks.values()), settings)
+    rule = settings.crossing
+    n = min(c.runs for c in picks.values())
+    how = (f"bootstrap CI over runs ({RESAMPLES} resamples: each resample's mean curves smoothed, t_max and "
+           "the times taken again)")
+    out = []
+    for t in dict.fromkeys((p_t, *settings.thresholds)):
+        at = {f: fit.crossing(labels[f], t, rule) for f in FAMILY_ORDER}
+        times = {f: resampled_crossings(boot[labels[f]], t, rule) for f in FAMILY_ORDER}
+        ours = (f"mean curves reach F = {t:g} at " + ", ".join(f"{labels[f]} {episodes_text(at[f])}" for f in FAMILY_ORDER)
+                + f" ({_rules_text(settings, fit.t_max)})")
+        suffix = "" if t == p_t else f"_{t:g}"
+        claim_list = []
+        est = float("inf") if at["NASh"] is None else float(at["NASh"])
+        iv = st.Interval(est, *st._percentile(times["NASh"], st.LEVEL), n)
+        p0 = paper["nash_episodes"]
+        claim_list.append(_value_claim(f"nash_reach{suffix}", texts["nash_reach"] if t == p_t else
+                                       f"NASh's time to F = {t:g} (the paper's claim is at F = {p_t:g})", iv, p0,
+                                       p0 / RATIO_FACTOR, p0 * RATIO_FACTOR, RUNS,
+                                       f"episode the mean F reaches {t:g}", 0, ours, how=how))
+        for other, key in (("DL", "nash_over_dl"), ("CoSh", "nash_over_cosh")):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                est = th.ratio(at["NASh"], at[other])
+                if at["NASh"] is not None and at[other] is None:
+                    est = 0.0  # NASh reaches it, the other never does within the episodes run
+                ratios = times["NASh"] / times[other]
+            iv = st.Interval(est, *st._percentile(ratios, st.LEVEL), n)
+            p0 = paper[key]
+            claim_list.append(_value_claim(f"{key}{suffix}", texts[key] if t == p_t else
+                                           f"NASh's time to F = {t:g} as a share of {other}'s (the paper's claim is at "
+                                           f"F = {p_t:g})", iv, p0, p0 / RATIO_FACTOR, p0 * RATIO_FACTOR, RUNS,
+                                           "ratio of the mean curves' times (%)", 1, ours, scale=100.0, how=how))
+        if t != p_t:
+            for c in claim_list:
+                c.status, c.needed = INFORMATION, None
+                c.test = "information: the paper states its times at F = " + f"{p_t:g} only"
+        out += claim_list
+    return out
+
+
+def _rules_text(settings: Settings, t_max: float) -> str:
+    """The rules a time to threshold was read with, in words."""
+    smoother = (f"rloess over {settings.span:g} of the episodes" if settings.smoother == "rloess"
+                else f"{settings.smooth}-episode moving average")
+    crossing = "first episode at or after the highest F" if settings.crossing == "after_peak" else "first episode"
+    t_rule = "the largest smoothed mean t_DP compared" if isinstance(settings.t_max, str) else "fixed"
+    return f"{smoother}; t_max = {t_max:.2f} s, {t_rule}; {crossing} with F <= threshold"
 
 
 def _best_init_claim(found: list[Configuration], family: str, text: str) -> Claim:

@@ -6,8 +6,10 @@ from pathlib import Path
 
 import pandas as pd
 
+from .. import reference
 from .. import thresholds as th
-from .configuration import FAMILY_ORDER, SOURCE_ORDER, Configuration, best_of, learned
+from .configuration import SOURCE_ORDER, Configuration, compared, learned
+from .fitness import Fitness
 from .settings import Settings
 
 Q_COLORS = {"pessimistic": "tab:red", "zeros": "tab:blue", "optimistic": "tab:green"}
@@ -24,11 +26,13 @@ def _colors(found: list[Configuration], key: str, palette: dict[str, str]) -> di
     return {c.label: palette[k] for c, k in zip(found, keys) if k in palette}
 
 
-def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Settings) -> tuple[list[Path], set]:
-    """The paper's figures the sweep supports; returns them and the labels of the configurations drawn."""
+def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Settings,
+                 fit: Fitness | None = None) -> tuple[list[Path], set]:
+    """The paper's figures the sweep supports; returns them and the labels of the configurations drawn.
+    ``fit``: the global fitness of the sweep's configurations (Figure 5's F panel)."""
     from .. import figures
 
-    out, drawn, w = [], set(), settings.smooth
+    out, drawn, look = [], set(), settings.look
     identical = "identical runs for every Q initialization"
     ran = settings.experiment + ": " if settings.experiment else ""  # the figures name the experiment that ran
 
@@ -38,7 +42,7 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
         note = identical if th.curves_identical([c.train for c in dl]) else None
         out.append(figures.curves([(name, {c.label: c.train for c in dl})], ["t_dp", "pct_t_fs"],
                                   out_dir / "fig2_dl.png", f"{ran}Figure 2: learning evolution of the decentralized learners",
-                                  w, _colors(dl, "q_init", Q_COLORS), notes={name: note}, band=settings.band))
+                                  look, _colors(dl, "q_init", Q_COLORS), notes={name: note}))
         drawn |= {c.label for c in dl}
 
     panels, colors, notes, shown = [], {}, {}, []
@@ -53,8 +57,8 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
             drawn |= {c.label for c in found}
     if panels:
         out.append(figures.curves(panels, ["t_dp", "pct_t_fs"], out_dir / "fig3_transfer.png",
-                                  f"{ran}Figure 3: learning evolution of {' and '.join(shown)} (best source)", w, colors,
-                                  notes=notes, band=settings.band))
+                                  f"{ran}Figure 3: learning evolution of {' and '.join(shown)} (best source)", look, colors,
+                                  notes=notes))
 
     panels, colors, shown = [], {}, []
     for family in ("CoSh", "NASh"):
@@ -76,32 +80,38 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
     if panels:
         families = " and ".join(dict.fromkeys(shown))
         out.append(figures.curves(panels, ["t_dp", "pct_t_fs"], out_dir / "fig4_sources.png",
-                                  f"{ran}Figure 4: {families} transferring from sources of different quality", w, colors,
-                                  band=settings.band))
+                                  f"{ran}Figure 4: {families} transferring from sources of different quality", look, colors))
 
-    picks = [c for c in (best_of(configs, f) for f in FAMILY_ORDER) if c is not None]
-    if len(picks) >= 2:  # a comparison of methods
-        hlines = {"fitness": [(t, f"threshold F = {t:g}") for t in settings.thresholds]}
+    picks = compared(configs)
+    if len(picks) >= 2 and fit is not None:  # a comparison of methods
+        t = reference.CLAIMS["threshold"]
+        hlines = {"fitness": [(t, f"threshold F = {t:g}")]}
+        f = {"curves": {c.label: fit.mean[c.label] for c in picks},
+             "crossings": {c.label: fit.crossing(c.label, t, settings.crossing) for c in picks}, "threshold": t}
         out.append(figures.grid({c.label: c.train for c in picks}, ["reward_x", "reward_y", "reward_theta", "fitness"],
                                 out_dir / "fig5_best.png",
-                                f"{ran}Figure 5: the best setting of each method (mean reward per agent, global fitness)",
-                                w, _colors(picks, "family", FAMILY_COLORS), hlines, band=settings.band))
+                                f"{ran}Figure 5: the best setting of each method (mean reward per agent; global fitness F "
+                                f"of the smoothed mean curves, t_max = {fit.t_max:.1f} s, each method's first episode "
+                                f"at or after its highest F with F <= {t:g} marked)" if settings.crossing == "after_peak"
+                                else f"{ran}Figure 5: the best setting of each method (mean reward per agent; global "
+                                f"fitness F, t_max = {fit.t_max:.1f} s, each method's first episode with F <= {t:g} marked)",
+                                look, _colors(picks, "family", FAMILY_COLORS), hlines, fitness=f))
         drawn |= {c.label for c in picks}
     return out, drawn
 
 
-def draw(configs: dict[str, Configuration], out_dir: Path, settings: Settings) -> dict[str, Path]:
+def draw(configs: dict[str, Configuration], out_dir: Path, settings: Settings,
+         fit: Fitness | None = None) -> dict[str, Path]:
     """The paper's figures, plus one learning curve of everything when some configuration is in none."""
     from ..figures import learning_curve
 
-    paths, drawn = draw_figures(configs, out_dir, settings)
+    paths, drawn = draw_figures(configs, out_dir, settings, fit)
     written = {path.stem: path for path in paths}
     rest = [c.train.assign(method=c.label) for c in configs.values() if len(c.train) and c.label not in drawn]
     if rest:
         # Configurations none of the paper's figures shows (other learners, simulators), and only those:
         # a figure of every curve of a 17-job sweep cannot be read.
         title = f"{settings.experiment or out_dir.name}: configurations outside figures 2-5"
-        learning_curve(pd.concat(rest), out_dir / "learning_curve.png", title=title, window=settings.smooth,
-                       band=settings.band)
+        learning_curve(pd.concat(rest), out_dir / "learning_curve.png", title=title, look=settings.look)
         written["learning_curve"] = out_dir / "learning_curve.png"
     return written

@@ -6,8 +6,9 @@ import pandas as pd
 from .. import reference
 from .. import stats as st
 from .. import thresholds as th
-from .configuration import FAMILY_ORDER, Configuration, best_of, identical_families
+from .configuration import FAMILY_ORDER, Configuration, best_of, compared, identical_families
 from .formatting import episodes_text, mean_se_ci, number, percent
+from .fitness import RESAMPLES as FITNESS_RESAMPLES
 from .paper_claims import ASYMPTOTE_SLACK, RATIO_FACTOR, SPEEDUP_POINTS, claims_markdown
 from .settings import Settings
 
@@ -33,8 +34,64 @@ def invariance_markdown(configs: dict[str, Configuration]) -> list[str]:
     return lines + [""]
 
 
-def summary_markdown(configs, table, training, claim_list, settings: Settings, direction: str,
-                     sweep_name: str) -> str:
+def threshold_markdown(configs, training: pd.DataFrame, settings: Settings, fit) -> list[str]:
+    """The time to threshold: the rules, each mean curve's F and its times, each run's times, the ratios."""
+    picks = compared(configs)
+    over = (f"over the configurations Figure 5 compares ({', '.join(c.label for c in picks)})" if len(picks) >= 2
+            else "over every trained configuration")
+    t_rule = (f"t_max = {fit.t_max:.2f} s, the largest smoothed mean t_DP {over}" if isinstance(settings.t_max, str)
+              else f"t_max = {fit.t_max:g} s (fitness.t_max)")
+    smoother = (f"smoothed as the authors did (MATLAB's smooth(y, {settings.span:g}, 'rloess'): robust local quadratic "
+                "regression)" if settings.smoother == "rloess"
+                else f"smoothed by a trailing {settings.smooth}-episode moving average (full windows only)")
+    crossing = ("the first episode at or after the curve's highest F at which F <= the threshold (as the authors timed "
+                "Figure 5)" if settings.crossing == "after_peak" else "the first episode at which F <= the threshold")
+    lines = ["## Time to threshold", "",
+             f"F = 1/2 [(1 - t_DP/t_max) + %t_FS/100] (eq. 1) on each configuration's mean t_DP and %t_FS over runs, "
+             f"{smoother}, with {t_rule}. F is a quantity to minimise; a configuration reaches a threshold at "
+             f"{crossing}. The asymptote starts where the {settings.smooth}-episode moving average of the per-episode "
+             "F column stays within 10 % of its range around its last value.", "",
+             "| Method | F first | highest F (episode) | lowest F | F last | "
+             + " | ".join(f"F <= {t:g}" for t in settings.thresholds) + " | asymptote |",
+             "|---|---|---|---|---|" + "---|" * len(settings.thresholds) + "---|"]
+    for _, r in training.iterrows():
+        reach = " | ".join(episodes_text(None if pd.isna(r[f"reach_{t:g}"]) else int(r[f"reach_{t:g}"]))
+                           for t in settings.thresholds)
+        lines.append(f"| {r['method']} | {r['f_first']:.3f} | {r['f_highest']:.3f} ({r['f_peak']}) | "
+                     f"{r['f_lowest']:.3f} | {r['f_last']:.3f} | {reach} | "
+                     f"{episodes_text(None if pd.isna(r['asymptote']) else int(r['asymptote']))} |")
+    lines += ["", "Per run: the same rules on each run's own smoothed curves, with the same t_max. A run that never "
+              "reaches the threshold within its episodes counts as \"never\" (+inf): the median over runs and its "
+              "percentile-bootstrap CI order it after every finite time. A run's curve is noisier than the mean "
+              "curve, so the median of the runs' times is not the mean curve's time (the claims use the mean "
+              "curve's, as the paper).", "",
+              "| Method | N runs | " + " | ".join(f"F <= {t:g}: runs reaching, median [95 % CI]"
+                                                 for t in settings.thresholds) + " |",
+              "|---|---|" + "---|" * len(settings.thresholds)]
+    for _, r in training.iterrows():
+        cells = []
+        for t in settings.thresholds:
+            med, lo, hi = (r[f"reach_{k}_{t:g}"] for k in ("median", "lo", "hi"))
+            cells.append(f"{r[f'reach_runs_{t:g}']}/{r['runs']}, {number(med, 0)} [{number(lo, 0)}, {number(hi, 0)}]")
+        lines.append(f"| {r['method']} | {r['runs']} | " + " | ".join(cells) + " |")
+    lines.append("")
+    named = {f: best_of(configs, f) for f in FAMILY_ORDER}
+    if named["NASh"] and (named["DL"] or named["CoSh"]):
+        tr = training.set_index("method")
+        paper = reference.CLAIMS
+        lines += [f"Ratios of the mean curves' times (paper: NASh/DL {percent(paper['nash_over_dl'])}, "
+                  f"NASh/CoSh {percent(paper['nash_over_cosh'])}, at F = {paper['threshold']:g}):", ""]
+        for t in settings.thresholds:
+            e = {f: (None if c is None or pd.isna(tr.loc[c.label, f"reach_{t:g}"])
+                     else int(tr.loc[c.label, f"reach_{t:g}"])) for f, c in named.items()}
+            lines.append(f"- F <= {t:g}: NASh/DL {percent(th.ratio(e['NASh'], e['DL']))}, "
+                         f"NASh/CoSh {percent(th.ratio(e['NASh'], e['CoSh']))} "
+                         f"({', '.join(f'{c.label} {episodes_text(e[f])}' for f, c in named.items() if c)})")
+        lines.append("")
+    return lines
+
+
+def summary_markdown(configs, table, training, claim_list, settings: Settings, sweep_name: str, fit=None) -> str:
     lines = [f"# Summary of {sweep_name}", ""]
     trained = [c for c in configs.values() if len(c.train)]
     profiles = sorted({c.profile for c in configs.values()})
@@ -50,57 +107,7 @@ def summary_markdown(configs, table, training, claim_list, settings: Settings, d
             lines.append(f"| {r['method']} | {r['runs']} | {mean_se_ci(r, 't_dp', 2)} | {mean_se_ci(r, 'pct_t_fs', 2)} | "
                          f"{mean_se_ci(r, 'reward_sum', 3)} | {mean_se_ci(r, 'fitness', 3)} |")
         lines.append("")
-        sign = "<=" if direction in ("down", None) else ">="
-        first, last = training["f_first"].mean(), training["f_last"].mean()
-        if direction is None:
-            moves = ("cannot be seen to fall or rise in this sweep (fewer episodes than the smoothing window); "
-                     "it is taken to fall as learning proceeds (MODEL.md, Measures)")
-        else:
-            moves = (f"{'falls' if direction == 'down' else 'rises'} as learning proceeds in this sweep (smoothed F "
-                     f"averaged over methods: {first:.3f} at the first full {settings.smooth}-episode window, "
-                     f"{last:.3f} at the last episode)")
-        lines += ["## Time to threshold", "",
-                  f"F = 1/2 [(1 - t_DP/t_DP,max) + %t_FS/100] (eq. 1) {moves}, so a method reaches a threshold at "
-                  f"the first episode where its smoothed F (mean over runs, {settings.smooth}-episode trailing "
-                  f"moving average) is {sign} the threshold. The asymptote starts where the smoothed F stays within "
-                  "10 % of its range around its last value.", "",
-                  "| Method | F first | F last | lowest F | "
-                  + " | ".join(f"F {sign} {t:g}" for t in settings.thresholds)
-                  + " | asymptote |",
-                  "|---|---|---|---|" + "---|" * len(settings.thresholds) + "---|"]
-        for _, r in training.iterrows():
-            reach = " | ".join(episodes_text(None if pd.isna(r[f"reach_{t:g}"]) else int(r[f"reach_{t:g}"]))
-                               for t in settings.thresholds)
-            lines.append(f"| {r['method']} | {r['f_first']:.3f} | {r['f_last']:.3f} | {r['f_lowest']:.3f} | {reach} | "
-                         f"{episodes_text(None if pd.isna(r['asymptote']) else int(r['asymptote']))} |")
-        lines += ["", f"Per run: each run's own first episode with smoothed F {sign} the threshold (same window). "
-                  "A run that never reaches it within its episodes is counted as \"never\" (+inf): the median "
-                  "over runs and its percentile-bootstrap CI order it after every finite time, and are \"never\" "
-                  "when half the runs (or the resampled half) never reach it.", "",
-                  "| Method | N runs | " + " | ".join(f"F {sign} {t:g}: runs reaching, median [95 % CI]"
-                                                     for t in settings.thresholds) + " |",
-                  "|---|---|" + "---|" * len(settings.thresholds)]
-        for _, r in training.iterrows():
-            cells = []
-            for t in settings.thresholds:
-                med, lo, hi = (r[f"reach_{k}_{t:g}"] for k in ("median", "lo", "hi"))
-                cells.append(f"{r[f'reach_runs_{t:g}']}/{r['runs']}, {number(med, 0)} [{number(lo, 0)}, {number(hi, 0)}]")
-            lines.append(f"| {r['method']} | {r['runs']} | " + " | ".join(cells) + " |")
-        lines.append("")
-        picks = {f: best_of(configs, f) for f in FAMILY_ORDER}
-        if picks["NASh"] and (picks["DL"] or picks["CoSh"]):
-            tr = training.set_index("method")
-            paper = reference.CLAIMS
-            lines += [f"Ratios of the mean curves' time to threshold (paper: NASh/DL {percent(paper['nash_over_dl'])}, "
-                      f"NASh/CoSh {percent(paper['nash_over_cosh'])}, at F = {paper['threshold']:g}; the claims below use "
-                      "the per-run times):", ""]
-            for t in settings.thresholds:
-                e = {f: (None if c is None or pd.isna(tr.loc[c.label, f"reach_{t:g}"])
-                         else int(tr.loc[c.label, f"reach_{t:g}"])) for f, c in picks.items()}
-                lines.append(f"- F {sign} {t:g}: NASh/DL {percent(th.ratio(e['NASh'], e['DL']))}, "
-                             f"NASh/CoSh {percent(th.ratio(e['NASh'], e['CoSh']))} "
-                             f"({', '.join(f'{c.label} {episodes_text(e[f])}' for f, c in picks.items() if c)})")
-            lines.append("")
+        lines += threshold_markdown(configs, training, settings, fit)
     lines += invariance_markdown(configs)
     if len(table):
         lines += ["## Table 2", "", "See `table2.md`: each row as the paper's was made (`table2_per_row.csv`; the "
@@ -116,7 +123,13 @@ def summary_markdown(configs, table, training, claim_list, settings: Settings, d
                   f"({st.RESAMPLES} resamples, seed {st.SEED}) against the paper's value: outside the CI contradicts; "
                   "inside, reproduces when the CI also lies within the declared tolerance (ratios and times within "
                   f"a factor {RATIO_FACTOR:g}, t_DP reductions within {SPEEDUP_POINTS:g} points, the DL asymptote "
-                  f"within {reference.CLAIMS['dl_asymptote']} ± {ASYMPTOTE_SLACK} episodes), else the data do not decide it. *Undecided with N*: "
+                  f"within {reference.CLAIMS['dl_asymptote']} ± {ASYMPTOTE_SLACK} episodes), else the data do not decide it. "
+                  "The time to threshold and its ratios are the mean curves' times, read as the authors read Figure 5 "
+                  f"(see Time to threshold), with a bootstrap CI over runs of that whole procedure ({FITNESS_RESAMPLES} "
+                  "resamples: each resample's mean curves smoothed, t_max and the times taken again); runs shorter "
+                  f"than the paper's {reference.CLAIMS['episodes']} episodes leave them not checked, and times at "
+                  f"thresholds other than the paper's {reference.CLAIMS['threshold']:g} are information, not verdicts. "
+                  "*Undecided with N*: "
                   "neither; the runs that would decide it are n per group = 2 (z_0.95 + z_0.8)^2 / d^2 (one-sided "
                   "alpha 0.05, 80 % power, normal approximation) for the larger of the observed Cohen's d and the "
                   "paper's (from Table 2's means and SDs, where the claim is about Table 2); for a value, the n at "

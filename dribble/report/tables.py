@@ -10,6 +10,8 @@ from .. import reference
 from .. import stats as st
 from .. import thresholds as th
 from .configuration import Configuration
+from .fitness import Fitness, fitness
+from .settings import Settings
 
 
 
@@ -122,17 +124,18 @@ def run_level(train: pd.DataFrame) -> pd.DataFrame:
     return per_run.assign(reward_sum=per_run[["reward_x", "reward_y", "reward_theta"]].sum(axis=1))
 
 
-def training_table(configs: dict[str, Configuration], smooth: int, thresholds: tuple[float, ...],
-                   direction: str) -> pd.DataFrame:
+def training_table(configs: dict[str, Configuration], settings: Settings, fit: Fitness | None = None) -> pd.DataFrame:
     """Per trained configuration: final-window values (mean over runs, with the number of runs, the
-    SE and the 95 % bootstrap CI over runs), the smoothed F's range, the episode its mean curve
-    reaches each threshold, each run's time to threshold (how many runs reach it, their median and
-    its CI) and where its asymptote begins."""
+    SE and the 95 % bootstrap CI over runs); F of its smoothed mean curve (first, last, highest and
+    lowest value; ``fit``, the F of the configurations compared, by default of every trained one), the
+    episode it reaches each threshold, each run's time to threshold (how many runs reach it, their
+    median and its CI) and where its asymptote begins (the moving-average F of the table's column)."""
+    trained = [c for c in configs.values() if len(c.train)]
+    if not trained:
+        return pd.DataFrame()
+    fit = fit if fit is not None else fitness(trained, settings)
     rows = []
-    for c in configs.values():
-        if c.train.empty:
-            continue
-        f = th.mean_curve(c.train, "fitness", smooth)
+    for c in trained:
         per_run = run_level(c.train)
         row = {"method": c.label, "runs": c.runs, "episodes": c.episodes}
         for m in RUN_MEASURES:
@@ -141,22 +144,19 @@ def training_table(configs: dict[str, Configuration], smooth: int, thresholds: t
             row[m] = iv.estimate
             row[f"{m}_se"] = float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else float("nan")
             row[f"{m}_lo"], row[f"{m}_hi"] = iv.lo, iv.hi
-        row.update({"f_first": float(f.iloc[0]), "f_last": float(f.iloc[-1]), "f_lowest": float(f.min())})
-        for t in thresholds:
-            row[f"reach_{t:g}"] = th.time_to_threshold(f, t, direction)
-            times = th.run_times_to_threshold(c.train, t, direction, smooth).to_numpy()
+        f = fit.mean[c.label]
+        shown = f[np.isfinite(f)]
+        row.update({"f_first": float(shown[0]), "f_last": float(shown[-1]), "f_lowest": float(shown.min()),
+                    "f_highest": float(shown.max()), "f_peak": int(np.nanargmax(f)) + 1, "t_max": fit.t_max})
+        for t in settings.thresholds:
+            row[f"reach_{t:g}"] = fit.crossing(c.label, t, settings.crossing)
+            times = fit.run_crossings(c.label, t, settings.crossing)
             iv = st.bootstrap(times, "median")
             row[f"reach_runs_{t:g}"] = int(np.isfinite(times).sum())
             row[f"reach_median_{t:g}"], row[f"reach_lo_{t:g}"], row[f"reach_hi_{t:g}"] = iv.estimate, iv.lo, iv.hi
-        row["asymptote"] = th.settle_episode(f)
+        row["asymptote"] = th.settle_episode(th.mean_curve(c.train, "fitness", settings.smooth))
         rows.append(row)
     return pd.DataFrame(rows)
-
-
-def fitness_direction(configs: dict[str, Configuration], smooth: int) -> str | None:
-    """How the smoothed F moves as learning proceeds in this sweep ("down", "up"; None: too few episodes)."""
-    curves = [th.mean_curve(c.train, "fitness", smooth) for c in configs.values() if len(c.train)]
-    return th.crossing_direction(curves)
 
 
 def table2_episodes(c: Configuration, window: tuple[int, int], per_row: bool = True) -> pd.DataFrame:

@@ -1,0 +1,102 @@
+"""The global fitness F of the configurations a figure or claim compares, and its time to threshold,
+as the authors computed Figure 5 (MODEL.md, Fitness and figures).
+
+F is eq. (1) on the smoothed curves: each configuration's mean t_DP and %t_FS over runs, smoothed
+(``report.smoother``: MATLAB's rloess over ``report.span`` of the episodes, as the authors; or a
+trailing moving average of ``fitness.smooth`` episodes, full windows only), with t_max
+(``fitness.t_max``) the largest smoothed mean t_DP over the configurations compared, or a number.
+A configuration reaches a threshold at the first episode at or after its curve's highest F with
+F <= threshold (``fitness.crossing=after_peak``), or at the first such episode (``first``).
+Per run, the same rules on each run's own smoothed curves with the t_max the mean curves share.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import stats as st
+from .. import thresholds as th
+from ..smoothing import rloess
+from .configuration import Configuration
+from .settings import Settings
+
+
+def _smoothed(rows: np.ndarray, settings: Settings) -> np.ndarray:
+    """Rows (curves) smoothed by the report's smoother; a moving average keeps full windows only
+    (the first ``smooth - 1`` episodes are NaN), so no crossing is read off a few noisy episodes."""
+    if settings.smoother == "rloess":
+        return rloess(rows, settings.span)
+    out = np.full(rows.shape, np.nan)
+    w = max(1, min(settings.smooth, rows.shape[-1]))
+    out[..., w - 1:] = th.smooth_rows(rows, w)
+    return out
+
+
+def smoothed_mean(c: Configuration, column: str, settings: Settings) -> np.ndarray:
+    """The configuration's mean curve over runs (one value per episode), smoothed."""
+    return _smoothed(th.run_curves(c.train, column).mean(axis=0).to_numpy(), settings)
+
+
+@dataclass
+class Fitness:
+    """F of the configurations compared: their shared t_max, F of each smoothed mean curve, and
+    (``per_run``) F of each run's own smoothed curves (runs x episodes)."""
+
+    t_max: float
+    mean: dict[str, np.ndarray]
+    runs: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def crossing(self, label: str, threshold: float, rule: str) -> int | None:
+        """The episode the mean curve of ``label`` reaches ``threshold`` (None: never)."""
+        at = th.crossings(np.nan_to_num(self.mean[label], nan=-np.inf), threshold, rule)[0]
+        return int(at) if np.isfinite(at) else None
+
+    def run_crossings(self, label: str, threshold: float, rule: str) -> np.ndarray:
+        """Each run's episode reaching ``threshold`` (+inf: never)."""
+        return th.crossings(np.nan_to_num(self.runs[label], nan=-np.inf), threshold, rule)
+
+
+def fitness(configs: list[Configuration], settings: Settings, per_run: bool = True,
+            compared: list[str] | None = None) -> Fitness:
+    """F of the trained configurations ``configs`` with one t_max (``fitness.t_max``): with "compared",
+    the largest smoothed mean t_DP of the configurations labelled ``compared`` (default: all of them)."""
+    t = {c.label: smoothed_mean(c, "t_dp", settings) for c in configs}
+    pct = {c.label: smoothed_mean(c, "pct_t_fs", settings) for c in configs}
+    t_max = th.resolve_t_max(settings.t_max, [v[np.isfinite(v)] for k, v in t.items()
+                                              if compared is None or k in compared])
+    out = Fitness(t_max, {k: th.fitness(t[k], pct[k], t_max) for k in t})
+    if per_run:
+        for c in configs:
+            run_t = _smoothed(th.run_curves(c.train, "t_dp").to_numpy(), settings)
+            run_pct = _smoothed(th.run_curves(c.train, "pct_t_fs").to_numpy(), settings)
+            out.runs[c.label] = th.fitness(run_t, run_pct, t_max)
+    return out
+
+
+RESAMPLES = 200  # bootstrap resamples of the runs for a mean curve's time to threshold (each smooths 2 curves a method)
+
+
+def resampled(configs: list[Configuration], settings: Settings, resamples: int = RESAMPLES,
+              seed: int = st.SEED) -> dict[str, np.ndarray]:
+    """The bootstrap of the authors' procedure: each configuration's runs resampled (with
+    replacement, independently), its mean curves smoothed again, t_max taken again over the
+    resampled curves compared; F of each resample (resamples x episodes per configuration)."""
+    rng = np.random.default_rng(seed)
+    t, pct = {}, {}
+    for c in configs:
+        runs_t, runs_pct = th.run_curves(c.train, "t_dp").to_numpy(), th.run_curves(c.train, "pct_t_fs").to_numpy()
+        n = len(runs_t)
+        counts = np.bincount((rng.integers(0, n, size=(resamples, n)) + n * np.arange(resamples)[:, None]).ravel(),
+                             minlength=resamples * n).reshape(resamples, n)  # how often each run is drawn
+        t[c.label], pct[c.label] = _smoothed(counts @ runs_t / n, settings), _smoothed(counts @ runs_pct / n, settings)
+    if isinstance(settings.t_max, str):
+        t_max = np.max([np.nanmax(v, axis=1) for v in t.values()], axis=0)[:, None]  # per resample
+    else:
+        t_max = th.resolve_t_max(settings.t_max, [])
+    return {k: th.fitness(t[k], pct[k], t_max) for k in t}
+
+
+def resampled_crossings(f: np.ndarray, threshold: float, rule: str) -> np.ndarray:
+    """Each resample's time to threshold (+inf: never)."""
+    return th.crossings(np.nan_to_num(f, nan=-np.inf), threshold, rule)

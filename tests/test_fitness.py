@@ -1,0 +1,68 @@
+"""The global fitness F and its time to threshold as the authors computed Figure 5 (MODEL.md,
+Fitness and figures): t_max over the curves compared, the first episode at or after the peak."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dribble
+from dribble import thresholds as th
+
+
+def rising_then_falling(n=400, low_until=20, peak=80, cross=200):
+    """t_DP and %t_FS curves whose F starts low (long, source-driven episodes), rises to a peak and
+    then falls: F = 0.5 (1 - t / t_max) with no faults and t between 20 and 100."""
+    e = np.arange(1, n + 1)
+    t = np.where(e <= low_until, 100.0, np.interp(e, [low_until, peak, cross, n], [100.0, 20.0, 76.0, 90.0]))
+    return t, np.zeros(n)
+
+
+def test_after_peak_skips_the_low_start_that_first_counts():
+    t, pct = rising_then_falling()
+    f = th.fitness(t, pct, 100.0)
+    assert f[0] == 0.0  # below any threshold at episode 1
+    first = dribble.time_to_threshold({"m": (t, pct)}, 0.12, crossing="first")["m"]
+    after = dribble.time_to_threshold({"m": (t, pct)}, 0.12)["m"]
+    assert first == 1
+    peak = int(np.argmax(f)) + 1
+    expected = peak + int(np.argmax(f[peak - 1:] <= 0.12))
+    assert after == expected and after > peak and f[after - 1] <= 0.12 < f[after - 2]
+
+
+def test_t_max_is_the_largest_t_over_the_curves_compared():
+    t, pct = rising_then_falling()
+    slow = (t * 1.2, pct)  # its largest t sets t_max for both
+    both = dribble.time_to_threshold({"a": (t, pct), "b": slow}, 0.2)
+    alone = dribble.time_to_threshold({"a": (t, pct)}, 0.2, t_max=1.2 * t.max())
+    assert both["a"] == alone["a"]
+    assert dribble.time_to_threshold({"a": (t, pct)}, 0.2)["a"] < both["a"]  # its own, smaller t_max: earlier
+    # F sees t / t_max only: any unit of time gives the same episodes
+    assert dribble.time_to_threshold({"a": (t / 1.5, pct), "b": (slow[0] / 1.5, pct)}, 0.2) == both
+
+
+def test_never_reaching_is_none_and_the_rules_are_checked():
+    t, pct = rising_then_falling()
+    assert dribble.time_to_threshold({"m": (t, pct)}, -1.0) == {"m": None}
+    with pytest.raises(ValueError, match="crossing"):
+        dribble.time_to_threshold({"m": (t, pct)}, crossing="last")
+    with pytest.raises(ValueError, match="t_max"):
+        dribble.time_to_threshold({"m": (t, pct)}, t_max="largest")
+    with pytest.raises(ValueError, match="curves\\['m'\\]"):
+        dribble.time_to_threshold({"m": (t, pct[:-1])})
+
+
+def test_smooth_applies_the_authors_smoother_first():
+    from dribble.smoothing import rloess
+
+    rng = np.random.default_rng(0)
+    t, pct = rising_then_falling(n=2000, low_until=100, peak=400, cross=1000)
+    noisy = (t + rng.normal(0, 8, t.shape), np.clip(pct + rng.normal(0, 2, t.shape), 0, None))
+    smoothed = (rloess(noisy[0]), rloess(noisy[1]))
+    assert (dribble.time_to_threshold({"m": noisy}, 0.12, smooth=True)
+            == dribble.time_to_threshold({"m": smoothed}, 0.12))
+
+
+def test_crossings_of_many_curves_at_once():
+    f = np.array([[0.1, 0.5, 0.3, 0.1], [0.6, 0.5, 0.4, 0.3], [0.0, 0.0, 0.0, 0.0]])
+    assert list(th.crossings(f, 0.2)) == [4.0, np.inf, 1.0]  # a flat curve peaks at its first episode
+    assert list(th.crossings(f, 0.2, "first")) == [1.0, np.inf, 1.0]
