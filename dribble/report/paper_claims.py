@@ -305,18 +305,15 @@ def _threshold_claims(picks: dict[str, Configuration | None], fit: Fitness | Non
                 + f" ({_rules_text(settings, fit.t_max)})")
         suffix = "" if t == p_t else f"_{t:g}"
         claim_list = []
-        est = float("inf") if at["NASh"] is None else float(at["NASh"])
-        iv = st.Interval(est, *st._percentile(times["NASh"], st.LEVEL), n)
+        iv = st.Interval(_episode(at["NASh"]), *st._percentile(times["NASh"], st.LEVEL), n)
         p0 = paper["nash_episodes"]
         claim_list.append(_value_claim(f"nash_reach{suffix}", texts["nash_reach"] if t == p_t else
                                        f"NASh's time to F = {t:g} (the paper's claim is at F = {p_t:g})", iv, p0,
                                        p0 / RATIO_FACTOR, p0 * RATIO_FACTOR, RUNS,
                                        f"episode the mean F reaches {t:g}", 0, ours, how=how))
         for other, key in (("DL", "nash_over_dl"), ("CoSh", "nash_over_cosh")):
-            with np.errstate(divide="ignore", invalid="ignore"):
-                est = th.ratio(at["NASh"], at[other])
-                if at["NASh"] is not None and at[other] is None:
-                    est = 0.0  # NASh reaches it, the other never does within the episodes run
+            with np.errstate(divide="ignore", invalid="ignore"):  # never = +inf: x / inf = 0, inf / x = inf
+                est = float(np.float64(_episode(at["NASh"])) / _episode(at[other]))
                 ratios = times["NASh"] / times[other]
             iv = st.Interval(est, *st._percentile(ratios, st.LEVEL), n)
             p0 = paper[key]
@@ -330,6 +327,11 @@ def _threshold_claims(picks: dict[str, Configuration | None], fit: Fitness | Non
                 c.test = "information: the paper states its times at F = " + f"{p_t:g} only"
         out += claim_list
     return out
+
+
+def _episode(at: int | None) -> float:
+    """A time to threshold as a number: +inf for never."""
+    return float("inf") if at is None else float(at)
 
 
 def _rules_text(settings: Settings, t_max: float) -> str:
