@@ -1,4 +1,4 @@
-"""One Hydra job: train ``runs`` runs of one configuration, test the best one, write the results.
+"""One Hydra job: train ``runs`` runs of one configuration, test them (every run, or the best one), write the results.
 
 A job folder holds ``episodes.parquet`` (one row per run, phase and episode), ``policies/`` (one
 ``.npz`` per run), ``learning_curve.png`` and ``job.json``, written last, which marks the job
@@ -213,6 +213,7 @@ class Job:
             self.given = load_evaluate_policy(cfg, self.plugins.learner)
         self.trained_on = self.given[1].get("trained_on", cfg.simulator.name) if self.given else cfg.simulator.name
         self.test_sim = self.test_simulator() if cfg.evaluate.enabled else None
+        self._test_engines: dict = {}  # the compiled test path of another simulator (evaluate.simulator), once
         if self.store is not None and self.plugins.learner.trains():
             self.check_store()
         self.check_objective()
@@ -246,10 +247,10 @@ class Job:
         elif not self.plugins.learner.trains():
             raise ConfigError("objective.name", name, "table2_row for a learner that does not train")
 
-    def objective(self, episodes: pd.DataFrame) -> float | None:
+    def objective(self, episodes: pd.DataFrame, best: int = 0) -> float | None:
         """The job's score for a sweeper, lower is better (MODEL.md, Measures).
 
-        table2_row: the distance of the test row (episodes evaluate.window) from a row of Table 2,
+        table2_row: the distance of the best run's test row (episodes evaluate.window) from a row of Table 2,
         |t_DP - t_DP*| / t_DP* + |%t_FS - %t_FS*| / 100 (1 % of time weighs as 1 point of faults);
         fitness: the mean over runs of each run's final-window F."""
         obj = self.cfg.get("objective") or {}
@@ -259,7 +260,8 @@ class Job:
             from . import reference
 
             lo, hi = self.cfg.evaluate.window
-            test = episodes[(episodes["phase"] == "test") & episodes["episode"].between(lo, hi)]
+            test = episodes[(episodes["phase"] == "test") & (episodes["run"] == best)
+                            & episodes["episode"].between(lo, hi)]
             paper = reference.table2().set_index("method").loc[obj["row"]]
             return float(abs(test["t_dp"].mean() - paper["t_dp_s"]) / paper["t_dp_s"]
                          + abs(test["pct_t_fs"].mean() - paper["pct_t_fs"]) / 100.0)
@@ -273,6 +275,8 @@ class Job:
         episodes = int(getattr(p.learner.cfg, "episodes", 0)) if p.learner.trains() else 0
         tables = sum(np.asarray(v).nbytes for v in p.learner.policy().values())
         test = int(cfg.evaluate.episodes) if cfg.evaluate.enabled else 0
+        if test and cfg.evaluate.runs == "all" and episodes:
+            test *= cfg.runs  # every trained run is tested
         rows = cfg.runs * episodes + test
         have = physical_memory()
         need = tables * (cfg.runs + 3) + rows * ROW_BYTES  # an upper bound: the job keeps the best run's tables
@@ -438,17 +442,31 @@ class Job:
         ev = self.cfg.evaluate
         sim = sim or self.plugins.simulator
         p = dataclasses.replace(self.plugins, simulator=sim)
-        fast = self.fast if sim is self.plugins.simulator else choose_engine(p, self.cfg.engine)
+        if sim is self.plugins.simulator:
+            fast = self.fast
+        else:  # built once for the job's tests on this simulator
+            if id(sim) not in self._test_engines:  # (the simulator is kept with it, so its id stays its own)
+                self._test_engines[id(sim)] = (sim, choose_engine(p, self.cfg.engine))
+            fast = self._test_engines[id(sim)][1]
         progress = Progress(f"{self.method} test of run {run + 1} on {sim.plugin_name}", ev.episodes)
         return run_test_protocol(p, fast, self.cfg.seed, run, policy, ev.episodes, ev.noise, ev.beta_kappa,
                              ev.beta_offset, self.cfg.chunk, progress)
+
+    def _test_part(self, run: int, policy: dict[str, np.ndarray] | None) -> tuple:
+        """The test protocol on run ``run``'s tables (its own test streams), logged; its raw part."""
+        ev, sim = self.cfg.evaluate, self.test_sim
+        part = (self.test(run, policy, sim), run, "test", ev.noise, sim)
+        self._log(self.table(*part), {"beta": epsilon(ev.episodes, ev.beta_kappa, ev.beta_offset)})
+        return part
 
     def run(self) -> dict[str, Any]:
         cfg, p = self.cfg, self.plugins
         t0 = time.perf_counter()
         clear_results(self.dir)  # nothing of an earlier, killed or different run may mix with this one
         train_noise = p.simulator.noise
-        parts, scores = [], {}  # the runs' raw statistics; their rows are built once, at the end
+        ev = cfg.evaluate
+        test_all = bool(ev.enabled) and ev.runs == "all"  # evaluate.runs: every trained run, or the best one
+        parts, tests, scores = [], [], {}  # the runs' raw statistics; their rows are built once, at the end
         best_policy, best_so_far = None, 0  # only the best run's tables so far are kept (policies/ has every run's)
         if self.given is not None:  # no training: the test protocol runs on the given tables, as run 0
             best_policy = self.given[0]
@@ -462,15 +480,16 @@ class Job:
                 self._log(df, {"eps": epsilon(lc.episodes, lc.eps_kappa, lc.eps_offset)})
                 scores[run] = best_run_score(df, p.learner.cfg.episodes)
                 del df
-                if best_policy is None or scores[run] > scores[best_so_far]:  # max()'s rule: the first best
+                if test_all:  # tested now, while the learner holds this run's tables: one run's tables at a time
+                    tests.append(self._test_part(run, {k: np.array(v) for k, v in p.learner.policy().items()}))
+                elif best_policy is None or scores[run] > scores[best_so_far]:  # max()'s rule: the first best
                     best_so_far, best_policy = run, {k: np.array(v) for k, v in p.learner.policy().items()}
         best = max(scores, key=scores.get) if scores else 0
-        if cfg.evaluate.enabled:
-            sim = self.test_sim
-            stats = self.test(best, best_policy, sim)
-            parts.append((stats, best, "test", cfg.evaluate.noise, sim))
-            ev = cfg.evaluate
-            self._log(self.table(*parts[-1]), {"beta": epsilon(ev.episodes, ev.beta_kappa, ev.beta_offset)})
+        if ev.enabled and not tests:  # evaluate.runs=best, a given policy, or a learner that does not train
+            tests.append(self._test_part(best, best_policy))
+        tested = [run for _, run, *_ in tests]
+        parts += tests  # every training row first, in run order, then the tests in run order
+        del tests
         episodes = self.tables(parts) if parts else pd.DataFrame()
         del parts
         learning = None
@@ -485,7 +504,7 @@ class Job:
         # the trained runs' policies (a given evaluate.policy stays where it is; its sha256 is in the key)
         written = ["episodes.parquet", *(f"policies/run_{r}.{ext}" for r in scores for ext in ("npz", "yaml"))]
         rows, steps = len(episodes), int(episodes["steps"].sum()) if len(episodes) else 0
-        objective, final = self.objective(episodes), _final_values(episodes, p.learner.cfg)
+        objective, final = self.objective(episodes, best), _final_values(episodes, p.learner.cfg)
         curve = episodes[CURVE_COLUMNS] if cfg.figures and len(episodes) else None
         del episodes  # the figure reads a few columns: the full rows are not held while it is drawn
         if curve is not None:
@@ -498,7 +517,7 @@ class Job:
         record = {"status": "ok", "method": self.method, "method_identity": method_identity(cfg, p), "key": key,
                   "job": self.job_num,
                   "fingerprint": fingerprint(cfg), "files": {f: file_digest(self.dir / f) for f in written},
-                  "best_run": best,
+                  "best_run": best, "tested_runs": tested,
                   "scores": scores, "learning": learning, "seconds": time.perf_counter() - t0, "rows": rows,
                   "steps": steps,
                   "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,

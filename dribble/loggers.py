@@ -101,8 +101,8 @@ class TensorBoardLogger(Logger):
 class MLflowLogger(Logger):
     """One MLflow run per job in MLflow's local file store (no server, no database), nested under one run
     of the sweep. Metrics are the per-episode measures averaged over the job's runs (``train/MEASURE``;
-    each run's own rows are in the ``episodes.parquet`` artifact) and the test protocol's episodes
-    (``test/MEASURE``).
+    each run's own rows are in the ``episodes.parquet`` artifact) and the test protocol's episodes,
+    averaged over the tested runs (``test/MEASURE``; one run's when one is tested: ``evaluate.runs``).
 
     The store is written here without importing MLflow (its import, once a process, pulls in a web
     framework and modules a job never uses), in the layout and formats its ``FileStore`` writes and
@@ -139,6 +139,7 @@ class MLflowLogger(Logger):
         self.run_dir = self.mlruns / self.experiment_id / self.run_id
         self.artifacts = location / self.run_id / "artifacts"  # the run's artifact_uri
         self.train: list[pd.DataFrame] = []
+        self.tests: list[pd.DataFrame] = []
 
     @contextlib.contextmanager
     def _new_folder(self, dest: Path):
@@ -219,8 +220,8 @@ class MLflowLogger(Logger):
     def log_run(self, table, schedule=None):
         if (table["phase"] == "train").all():
             self.train.append(table)  # averaged over the runs when the job is done
-            return
-        self._log_series(table, "test")
+        else:
+            self.tests.append(table)  # so are the tested runs
 
     def _log_series(self, rows: pd.DataFrame, phase: str) -> None:
         """The measures of ``rows`` as metrics ``PHASE/MEASURE``, the episode as the step, timestamp 0:
@@ -234,9 +235,10 @@ class MLflowLogger(Logger):
                 f.write("".join(f"0 {v} {s}\n" for v, s in zip(rows[m].to_numpy(dtype=float).tolist(), steps)))
 
     def finish(self, record, files):
-        if self.train:
-            mean = pd.concat(self.train).groupby("episode", sort=True)[list(MEASURES)].mean().reset_index()
-            self._log_series(mean, "train")
+        for phase, tables in (("train", self.train), ("test", self.tests)):
+            if tables:
+                mean = pd.concat(tables).groupby("episode", sort=True)[list(MEASURES)].mean().reset_index()
+                self._log_series(mean, phase)
         self.artifacts.mkdir(parents=True, exist_ok=True)
         for path in map(Path, files):
             if path.exists():

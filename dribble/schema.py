@@ -16,6 +16,7 @@ from .config import field, finite, length, nonneg, nonneg_int, one_of, positive,
 
 ENGINES = ("auto", "fast", "reference")
 TABLE2_ROWS = ("test", "learning")  # evaluate.table2_row: how a method's per-row Table 2 row is computed
+TEST_RUNS = ("all", "best")  # evaluate.runs: which trained runs the test protocol runs on
 BANDS = ("ci", "sd")  # report.band
 MAX_SEED = 2**63 - 1  # the seed column of every table is int64
 
@@ -37,10 +38,15 @@ def _test_simulator(v: Any) -> str | None:
 
 @dataclass
 class EvaluateConfig:
-    """The paper's test protocol (MODEL.md, Measures) for the best run of a job. Its fields are
+    """The paper's test protocol (MODEL.md, Measures) for the trained runs of a job. Its fields are
     checked when it is ``enabled`` (``when="enabled"``), except ``table2_row``, which the report reads."""
 
     enabled: bool = False
+    # which trained runs are tested: all (each run right after it trains, on its own test streams, so that
+    # the report can show the spread of the paper's best-of-5 procedure) or best (only the best run by the
+    # paper's rule, the final-window reward sum: the one Table 2 row). A job that trains nothing (a source,
+    # evaluate.policy) tests once, as run 0, either way.
+    runs: str = field("all", check=one_of(*TEST_RUNS), when="enabled")
     episodes: int = field(100, check=positive_int, when="enabled")
     noise: float = field(0.15, check=nonneg, when="enabled")
     beta_kappa: float = field(23.965858, check=nonneg, when="enabled")  # beta decays with E = 8 over the test episodes

@@ -60,9 +60,11 @@ def test_mlflow_runs_of_a_sweep_are_nested_and_hold_every_episode(tmp_path):
         history = sorted(client.get_metric_history(run.info.run_id, "train/pct_t_fs"), key=lambda h: h.step)
         assert [h.step for h in history] == train.index.tolist()
         assert [h.value for h in history] == pytest.approx(train.tolist())
-        test = mine[mine["phase"] == "test"]
+        test = mine[mine["phase"] == "test"].groupby("episode")["t_dp"].mean()  # over the tested runs
+        assert mine.loc[mine["phase"] == "test", "run"].nunique() == 2  # evaluate.runs=all: both runs tested
         history = sorted(client.get_metric_history(run.info.run_id, "test/t_dp"), key=lambda h: h.step)
-        assert [h.value for h in history] == pytest.approx(test["t_dp"].tolist())
+        assert [h.step for h in history] == test.index.tolist()
+        assert [h.value for h in history] == pytest.approx(test.tolist())
         artifacts = {a.path for a in client.list_artifacts(run.info.run_id)}
         assert {"episodes.parquet", "learning_curve.png"} <= artifacts
 

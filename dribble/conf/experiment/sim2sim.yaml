@@ -13,3 +13,4 @@ hydra:
 experiment_name: sim2sim
 evaluate:
   enabled: true
+  runs: best  # the Table 2 policy of each method, its best run (every run would be five times the physics episodes)
