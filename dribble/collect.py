@@ -202,8 +202,13 @@ def write_study(sweep_dir: Path, jobs: pd.DataFrame, swept: list[str], episodes:
         lines += ["## Best trial", "", f"job {int(best['job'])}: "
                   + ", ".join(f"`{k}={best[k]}`" for k in swept) + f"; objective {best['objective']:.4f}", ""]
         lo, hi = Settings.for_sweep(sweep_dir).window
-        test = (episodes[(episodes["job"] == best["job"]) & (episodes["phase"] == "test")
-                         & episodes["episode"].between(lo, hi)] if episodes is not None else pd.DataFrame())
+        test = pd.DataFrame()
+        if episodes is not None:  # the trial's Table 2 row: its best run's test rows (every run may be tested)
+            from .report import configurations
+
+            mine = configurations(episodes[episodes["job"] == best["job"]])
+            tested = next(iter(mine.values())).best_test if mine else pd.DataFrame()
+            test = tested[tested["episode"].between(lo, hi)] if len(tested) else tested
         if len(test):
             lines += [f"| test episodes {lo}..{hi} | t_DP (s) | %t_FS |", "|---|---|---|",
                       f"| best trial ({test['method'].iat[0]}) | {test['t_dp'].mean():.2f} ± {test['t_dp'].std():.2f} | "

@@ -30,8 +30,9 @@ TAU = {"none": 500.0, "cosh": 250.0, "nash": 120.0}
 
 def paper_sweep(runs: int, episodes: int, seed: int = 0) -> pd.DataFrame:
     """A sweep table shaped like ``experiment=paper``'s: learning curves that approach each
-    method's final values (run-to-run SD 6 s, 6 points, 0.3 reward), and 100 test episodes."""
-    rng = np.random.default_rng(seed)
+    method's final values (run-to-run SD 6 s, 6 points, 0.3 reward), and 100 test episodes of every
+    trained run near that run's final values (``evaluate.runs=all``), of a source one test."""
+    rng, test_rng = np.random.default_rng(seed), np.random.default_rng([seed, 1])
     e = np.arange(1, episodes + 1, dtype=float)
     parts = []
     for job, (label, (learner, transfer, q, src, t_dp, pct, rx, ry, rt)) in enumerate(METHODS.items()):
@@ -39,6 +40,7 @@ def paper_sweep(runs: int, episodes: int, seed: int = 0) -> pd.DataFrame:
                 "learner": learner, "q_init": q, "transfer": transfer, "source": src, "seed": 0, "noise": 0.1,
                 "table2_row": "test"}
         learns = learner != "source_only"
+        tested = [(0, t_dp, pct)]  # a source: its one test, as run 0
         if learns:
             shape = np.exp(-e / (TAU.get(transfer, 200.0) * episodes / 2000))[None, :]  # the paper's pace, scaled to K
             cols = {}
@@ -48,17 +50,23 @@ def paper_sweep(runs: int, episodes: int, seed: int = 0) -> pd.DataFrame:
                                                       ("reward_theta", rt, 1.5 if transfer != "none" else -0.5, 0.3, 0.2)):
                 target = final + run_sd * rng.normal(size=(runs, 1))
                 cols[name] = target + (start - target) * shape + ep_sd * rng.normal(size=(runs, episodes))
+                cols[f"{name}_final"] = target[:, 0]
             cols["t_dp"] = np.clip(cols["t_dp"], 1.0, None)
             cols["pct_t_fs"] = np.clip(cols["pct_t_fs"], 0.0, 100.0)
+            tested = list(zip(range(runs), cols.pop("t_dp_final"), cols.pop("pct_t_fs_final")))  # every run tested
+            for name in ("reward_x", "reward_y", "reward_theta"):
+                cols.pop(f"{name}_final")
             train = pd.DataFrame({k: v.ravel() for k, v in cols.items()})
             train["run"] = np.repeat(np.arange(runs), episodes)
             train["episode"] = np.tile(np.arange(1, episodes + 1), runs)
             parts.append(train.assign(phase="train", **base))
-        test = pd.DataFrame({"t_dp": np.clip(t_dp + 1.5 * rng.normal(size=100), 1, None),
-                             "pct_t_fs": np.clip(pct + 2.0 * rng.normal(size=100), 0, 100),
-                             "reward_x": 0.0, "reward_y": 0.0, "reward_theta": 0.0,
-                             "run": 0, "episode": np.arange(1, 101)})
-        parts.append(test.assign(phase="test", **base))
+        for run, t_run, pct_run in tested:  # each run's test near its own final values
+            draw = rng if run == 0 else test_rng  # run 0's from the one stream, as when only it was tested
+            test = pd.DataFrame({"t_dp": np.clip(t_run + 1.5 * draw.normal(size=100), 1, None),
+                                 "pct_t_fs": np.clip(pct_run + 2.0 * draw.normal(size=100), 0, 100),
+                                 "reward_x": 0.0, "reward_y": 0.0, "reward_theta": 0.0,
+                                 "run": run, "episode": np.arange(1, 101)})
+            parts.append(test.assign(phase="test", **base))
     df = pd.concat(parts, ignore_index=True)
     df["fitness"] = 0.5 * ((1 - df["t_dp"] / 100) + df["pct_t_fs"] / 100)
     df["steps"] = (df["t_dp"] * 7.5).astype(np.int64)
@@ -100,7 +108,9 @@ def test_a_hundred_runs_decide_the_orderings_the_data_were_built_with(many):
         assert many[key].status == "reproduced", (key, many[key].ci, many[key].test)
     assert many["best_init_cosh"].status == "reproduced"
     assert many["dl_init_tradeoff"].status == "reproduced"
-    assert many["drl_vs_rlflc"].status == "contradicted"  # built with DL zeros faulting more than RL-FLC
+    # Built with DL zeros faulting more than RL-FLC on average, but the claim reads the two best runs' test
+    # episodes, and DL's best run of 100 by reward faults less than RL-FLC's (7.5 against 11.5 %).
+    assert many["drl_vs_rlflc"].status == "reproduced"
     assert all(c.n == 100 for c in many.values() if c.unit == report.RUNS and c.n)
 
 

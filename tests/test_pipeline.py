@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 
 from dribble import reference
-from dribble.results import load_table
+from dribble.results import load_table, read_json
 
 TABLE2_METHODS = {"DL zeros", "CoSh pessimistic", "NASh optimistic", "Best source", "Fast source", "Slow source",
                   "RL-FLC"}
@@ -49,7 +49,10 @@ def test_every_job_of_the_sweep_is_collected(sweep):
     assert (train.groupby("method")["run"].nunique() == 2).all()
     assert (train.groupby(["method", "run"]).size() == 30).all()
     test = episodes[episodes["phase"] == "test"]
-    assert (test.groupby("method").size() == 10).all() and set(test["method"]) == TABLE2_METHODS
+    # evaluate.runs=all: each learned method's two runs are tested, each source once (as run 0)
+    runs = test.groupby("method", observed=True)["run"].unique().map(sorted)
+    assert runs.to_dict() == {m: ([0] if m.endswith("source") else [0, 1]) for m in TABLE2_METHODS}
+    assert (test.groupby(["method", "run"], observed=True).size() == 10).all()
     assert (test["noise"] == 0.15).all()
 
 
@@ -63,14 +66,19 @@ def test_table2_is_computed_from_the_test_window(sweep):
     assert (per_row.drop("CoSh pessimistic")["protocol"] == "test 5..10").all()
     assert set(table["method"]) == TABLE2_METHODS == set(reference.table2()["method"])
     episodes = load_table(sweep / "episodes.parquet")
-    window = episodes[(episodes["phase"] == "test") & episodes["episode"].between(5, 10)]
-    expected = window.groupby("method")["t_dp"].agg(["mean", "std"])
+    # each row is the test of the job's best run, the run its job.json names (the report finds it by the same rule)
+    best = {r["method"]: r["best_run"] for r in (read_json(p) for p in sweep.glob("*/job.json"))}
+    tested = episodes[(episodes["phase"] == "test") & episodes["episode"].between(5, 10)]
+    window = tested[tested["run"] == tested["method"].astype(str).map(best)]
+    expected = window.groupby("method", observed=True)["t_dp"].agg(["mean", "std"])
+    assert len(expected) == 7
     got = table.set_index("method")
     for method, row in expected.iterrows():
         assert got.loc[method, "t_dp_s"] == pytest.approx(row["mean"], abs=1e-3)
         assert got.loc[method, "t_dp_sd"] == pytest.approx(row["std"], abs=1e-3)
     md = (sweep / "table2.md").read_text()
     assert "| NASh optimistic |" in md and "47.49 ± 0.61" in md  # the paper's value beside ours
+    assert "| NASh optimistic | test 5..10 | 2 (2) | 47.49 |" in md  # over runs: 2 runs, both tested
 
 
 @pytest.mark.slow

@@ -75,7 +75,8 @@ def test_per_row_table2_takes_a_learning_row_from_the_best_runs_final_window():
     train = rows("CoSh pessimistic", 0, runs=2, episodes=10, t_dp=lambda r, e: 40.0 + 10 * r + e,
                  pct=lambda r, e: 1.0 + r * e)
     train.loc[train["run"] == 1, "reward_x"] = 1.0
-    test = rows("CoSh pessimistic", 0, phase="test", runs=1, episodes=100, t_dp=lambda r, e: 99.0)
+    # every run tested (evaluate.runs=all): the uniform row is the best run's (run 1's) test
+    test = rows("CoSh pessimistic", 0, phase="test", runs=2, episodes=100, t_dp=lambda r, e: 10.0 + 89.0 * r)
     df = pd.concat([train, test]).assign(table2_row="learning")
     configs = report.configurations(df)
     per_row = report.table2(configs, (70, 100), per_row=True).iloc[0]
@@ -333,7 +334,7 @@ def test_value_claims_hold_the_papers_value_against_the_ci(lo, hi, status):
 def test_report_writes_only_what_the_data_supports(tmp_path):
     df = pd.concat([rows("Fast source", 0, phase="test", runs=1), rows("Slow source", 1, phase="test", runs=1)])
     written = report.report(df, tmp_path, report.Settings(window=(1, 10)))
-    assert set(written) == {"table2", "table2_per_row", "table2_md", "summary", "claims"}
+    assert set(written) == {"table2", "table2_per_row", "table2_runs", "table2_md", "summary", "claims"}
     assert not list(tmp_path.glob("fig*"))
     assert list(pd.read_csv(tmp_path / "table2.csv")["method"]) == ["Slow source", "Fast source"]
 
@@ -361,7 +362,7 @@ def test_a_sweep_of_other_methods_gets_one_learning_curve(tmp_path):
 def test_without_figures_the_tables_are_still_written(tmp_path):
     parts = [rows("DL zeros", 0), rows("DL zeros", 0, phase="test", runs=1)]
     written = report.report(pd.concat(parts), tmp_path, report.Settings(window=(1, 10)), figures=False)
-    assert set(written) == {"table2", "table2_per_row", "table2_md", "summary", "claims"}
+    assert set(written) == {"table2", "table2_per_row", "table2_runs", "table2_md", "summary", "claims"}
     assert not list(tmp_path.glob("*.png"))
 
 
@@ -389,3 +390,94 @@ def test_the_figures_import_seaborn_without_scipys_stats_and_cluster():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split("\n")[:2] == ["[]", "0.5"]
+
+
+# -- Table 2 over runs: every run tested, the best-of-5 procedure -------------------------------------
+def _scored_runs(method, job, scores, test_t_dp, train_t_dp=None, test_pct=None, episodes=10):
+    """A job whose run r has final-window reward sum ``scores[r]`` and test t_DP ``test_t_dp[r]`` (+ e % 3)."""
+    n = len(scores)
+    train = rows(method, job, runs=n, episodes=episodes, t_dp=train_t_dp)
+    train["reward_x"] = train["run"].map(dict(enumerate(scores))).astype(float)
+    test = rows(method, job, phase="test", runs=n, episodes=10, t_dp=lambda r, e: test_t_dp[r] + e % 3,
+                pct=(lambda r, e: test_pct[r]) if test_pct is not None else None)
+    return pd.concat([train, test])
+
+
+def test_the_best_run_is_picked_by_the_reward_rule_and_its_test_rows_make_the_row():
+    df = _scored_runs("DL zeros", 0, scores=[0.1, 0.9, 0.9, 0.3], test_t_dp=[10.0, 20.0, 30.0, 40.0])
+    c = report.configurations(df)["DL zeros"]
+    assert c.best_run == 1  # the highest reward sum, the lowest run of equal ones (as a job's max())
+    assert set(c.best_test["run"]) == {1} and set(c.test["run"]) == {0, 1, 2, 3}
+    row = report.table2({"DL zeros": c}, (1, 10)).iloc[0]
+    assert row["t_dp_s"] == pytest.approx(20.0 + np.mean(np.arange(1, 11) % 3))
+
+
+def test_best_of_5_is_the_best_of_each_random_group_of_5_runs():
+    # The reward rule ranks the 7 runs as their test values do: a group's best is its highest run, so the
+    # procedure gives run 6 in C(6,4)/C(7,5) = 15/21 of the groups, run 5 in 5/21, run 4 in 1/21, never a lower one.
+    values = pd.DataFrame({"t_dp": np.arange(7.0) * 10, "pct_t_fs": np.arange(7.0), "score": np.arange(7.0)})
+    dist = report.best_of_k(values)
+    assert len(dist) == report.GROUPS
+    assert set(dist["run"]) == {4, 5, 6} and dist["t_dp"].min() == 40.0 and dist["t_dp"].max() == 60.0
+    share = dist["run"].value_counts(normalize=True)
+    assert share[6] == pytest.approx(15 / 21, abs=0.035) and share[5] == pytest.approx(5 / 21, abs=0.03)
+    # ranked the other way, each group's best is its lowest run: at most run 2
+    reverse = report.best_of_k(values.assign(score=-values["score"]))
+    assert set(reverse["run"]) == {0, 1, 2}
+    # each group is 5 different runs, and its best is the best of those 5
+    groups = report.best_of_groups(7)
+    assert groups.shape == (report.GROUPS, 5) and all(len(set(g)) == 5 for g in groups)
+    # with N <= 5 there is one group, every run: the best-of-N row itself
+    few = report.best_of_k(values.iloc[:5].assign(score=[0.0, 3.0, 1.0, 3.0, 2.0]))
+    assert list(few["run"]) == [1]
+    untested = report.best_of_k(values.assign(t_dp=[np.nan] * 6 + [60.0]))  # evaluate.runs=best: the best alone
+    assert untested["t_dp"].isna().any() and not untested["t_dp"].isna().all()
+
+
+def test_table2_runs_gives_each_row_best_of_n_all_runs_and_the_best_of_5_distribution():
+    # 8 runs; the reward rule picks run 7, an outlier (100 s); the other runs test at 50..56 s
+    test_t_dp = [50.0, 51.0, 52.0, 53.0, 54.0, 55.0, 56.0, 100.0]
+    df = _scored_runs("DL zeros", 0, scores=[0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 5.0], test_t_dp=test_t_dp)
+    configs = report.configurations(df)
+    runs = report.table2_runs(configs, (1, 10))
+    r = runs[(runs["table"] == "test") & (runs["measure"] == "t_dp")].iloc[0]
+    shift = np.mean(np.arange(1, 11) % 3)
+    assert r["best_run"] == 7 and r["best_of_n"] == pytest.approx(100.0 + shift) and r["paper"] == 58.08
+    per_run = np.array(test_t_dp) + shift
+    assert (r["runs"], r["tested"]) == (8, 8)
+    assert r["all_runs_mean"] == pytest.approx(per_run.mean())
+    assert r["all_runs_se"] == pytest.approx(per_run.std(ddof=1) / np.sqrt(8))
+    iv = stats.bootstrap(per_run)
+    assert (r["all_runs_lo"], r["all_runs_hi"]) == pytest.approx((iv.lo, iv.hi))
+    # a group of 5 of 8 holds run 7 with probability 5/8: the best of 5 is then the outlier, else run 6 or lower
+    assert r["best_of_5_groups"] == report.GROUPS and r["best_of_5_median"] == pytest.approx(100.0 + shift)
+    assert r["best_of_5_hi"] == pytest.approx(100.0 + shift) and r["best_of_5_lo"] < 57.0
+    # 58.08 s lies above every group whose best is not run 7 (3/8 of them) and below the rest
+    assert r["paper_percentile"] == pytest.approx(100 * 3 / 8, abs=3.5)
+
+
+def test_table2_md_shows_the_paper_best_of_n_all_runs_and_best_of_5(tmp_path):
+    df = _scored_runs("DL zeros", 0, scores=list(np.linspace(0, 1, 8)), test_t_dp=list(np.linspace(50, 60, 8)))
+    report.report(df, tmp_path, report.Settings(window=(1, 10)), figures=False)
+    md = (tmp_path / "table2.md").read_text()
+    header = ("| Method | protocol | N runs (with a row) | paper | best of N | all runs: mean ± SE [95 % CI] | "
+              "best of 5: median [95 %] | paper's percentile in best of 5 |")
+    assert md.count(header) == 4  # t_DP and %t_FS, in the per-row table and the uniform one
+    line = next(x for x in md.splitlines() if x.startswith("| DL zeros | test 1..10 | 8 (8) | 58.08 |"))
+    assert line.count("[") == 2 and "n/a" not in line
+    runs = pd.read_csv(tmp_path / "table2_runs.csv")
+    assert set(runs["table"]) == {"per_row", "test"} and set(runs["measure"]) == {"t_dp", "pct_t_fs"}
+    assert list(pd.read_csv(tmp_path / "table2.csv").columns) == [*reference.TABLE2_COLUMNS, "protocol"]
+
+
+def test_the_learning_rows_best_of_5_uses_each_groups_best_run_learning_window():
+    # CoSh's per-row row is its best run's final training window: run r's is 40 + r s, its score r
+    train_t_dp = lambda r, e: 40.0 + r  # noqa: E731
+    df = _scored_runs("CoSh pessimistic", 0, scores=list(range(7)), test_t_dp=[99.0] * 7,
+                      train_t_dp=train_t_dp).assign(table2_row="learning")
+    runs = report.table2_runs(report.configurations(df), (1, 10))
+    learning = runs[(runs["table"] == "per_row") & (runs["measure"] == "t_dp")].iloc[0]
+    assert learning["protocol"] == "learning 7..10" and learning["best_of_n"] == 46.0
+    assert learning["best_of_5_lo"] >= 44.0 and learning["best_of_5_hi"] == 46.0 and learning["all_runs_mean"] == 43.0
+    test = runs[(runs["table"] == "test") & (runs["measure"] == "t_dp")].iloc[0]
+    assert test["best_of_5_median"] == pytest.approx(99.0 + np.mean(np.arange(1, 11) % 3))

@@ -9,8 +9,10 @@ Files written into the sweep folder:
   ``learning_curve.png`` with every training curve when some configuration is in none of them
   (another learner, another simulator);
 - ``table2.csv`` (method, t_dp_s, t_dp_sd, pct_t_fs, pct_t_fs_sd, protocol: every row by the test
-  protocol), ``table2_per_row.csv`` (each row as the paper's was made, ``evaluate.table2_row``) and
-  ``table2.md`` (both, ours beside the paper's, with the difference);
+  protocol, each the best run's), ``table2_per_row.csv`` (each row as the paper's was made,
+  ``evaluate.table2_row``), ``table2_runs.csv`` (both over runs: every run's row value and the
+  distribution of the paper's best-of-5 procedure, :func:`.tables.table2_runs`) and ``table2.md``
+  (all three, ours beside the paper's);
 - ``summary.md``: final training values, time to threshold and its ratios, and the claims of
   the paper's section 6 checked against our numbers.
 
@@ -35,16 +37,17 @@ from .paper_claims import (BY_CONSTRUCTION, CONTRADICTED, EPISODES, NOT_CHECKED,
 from .paper_figures import draw, draw_figures
 from .settings import Settings
 from .summary import invariance_markdown, summary_markdown
-from .tables import (fitness_direction, paper_table, run_level, table2, table2_episodes, table2_markdown,
-                     training_table)
+from .tables import (BEST_OF, GROUPS, best_of_groups, best_of_k, fitness_direction, paper_table, run_level,
+                     run_values, table2, table2_episodes, table2_markdown, table2_runs, training_table)
 
 # What ``from dribble.report import X`` gives: the entry point and the parts a caller composes.
-__all__ = ["BY_CONSTRUCTION", "CONTRADICTED", "EPISODES", "FAMILY_ORDER", "NOT_CHECKED", "PAPER_BEST", "Q_ORDER",
-           "REPRODUCED", "RUNS", "SOURCE_ORDER", "UNDECIDED", "Claim", "Comparison", "Configuration", "Settings",
-           "best_of", "claims", "claims_frame", "claims_markdown", "configurations", "draw", "draw_figures",
+__all__ = ["BEST_OF", "BY_CONSTRUCTION", "CONTRADICTED", "EPISODES", "FAMILY_ORDER", "GROUPS", "NOT_CHECKED",
+           "PAPER_BEST", "Q_ORDER", "REPRODUCED", "RUNS", "SOURCE_ORDER", "UNDECIDED", "Claim", "Comparison",
+           "Configuration", "Settings", "best_of", "best_of_groups", "best_of_k", "claims", "claims_frame",
+           "claims_markdown", "configurations", "draw", "draw_figures",
            "fitness_direction", "identical_families", "invariance_markdown", "learned", "report", "run_level",
-           "paper_table", "summary_markdown", "swept_columns", "table2", "table2_episodes", "table2_markdown",
-           "training_table"]
+           "paper_table", "run_values", "summary_markdown", "swept_columns", "table2", "table2_episodes",
+           "table2_markdown", "table2_runs", "training_table"]
 log = logging.getLogger("dribble")
 
 
@@ -68,15 +71,19 @@ def report(episodes: pd.DataFrame, out_dir: Path, settings: Settings | None = No
     uniform = table2(configs, settings.window)
     table = table2(configs, settings.window, per_row=True)  # the paper's table, each row as it was made
     if len(table):
+        over_runs = table2_runs(configs, settings.window)
         atomic_write_text(out_dir / "table2.csv", uniform.to_csv(index=False, float_format="%.4f"))
         atomic_write_text(out_dir / "table2_per_row.csv", table.to_csv(index=False, float_format="%.4f"))
-        atomic_write_text(out_dir / "table2.md", table2_markdown(table, paper_table(configs), settings.window, uniform))
+        atomic_write_text(out_dir / "table2_runs.csv", over_runs.to_csv(index=False, float_format="%.4f"))
+        atomic_write_text(out_dir / "table2.md", table2_markdown(table, paper_table(configs), settings.window, uniform,
+                                                                 over_runs))
         written.update(table2=out_dir / "table2.csv", table2_per_row=out_dir / "table2_per_row.csv",
-                       table2_md=out_dir / "table2.md")
+                       table2_runs=out_dir / "table2_runs.csv", table2_md=out_dir / "table2.md")
     elif any(len(c.test) for c in configs.values()):
         log.warning("report: no test episodes inside evaluate.window=%s; Table 2 not written", list(settings.window))
 
-    cross = sim2sim_table(episodes, settings.window)
+    tested = [c.best_test for c in configs.values() if len(c.test)]  # each method's Table 2 policy: its best run
+    cross = sim2sim_table(pd.concat(tested) if tested else episodes.iloc[:0], settings.window)
     if len(cross):
         atomic_write_text(out_dir / "sim2sim.csv", cross.to_csv(index=False, float_format="%.4f"))
         atomic_write_text(out_dir / "sim2sim.md", sim2sim_markdown(cross, settings.window))

@@ -8,12 +8,15 @@ row, it does not hide it from the figures and claims that compare it.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
+import numpy as np
 import pandas as pd
 
 from .. import reference
 from .. import thresholds as th
+from ..measures import best_run_score
 
 Q_ORDER = ("pessimistic", "zeros", "optimistic")
 SOURCE_ORDER = ("best", "fast", "slow")
@@ -59,9 +62,52 @@ class Configuration:
     def runs(self) -> int:
         return int(self.train["run"].nunique()) if len(self.train) else 0
 
+    @functools.cached_property
+    def scores(self) -> pd.Series:
+        """Each trained run's score by the paper's best-run rule (:func:`run_scores`), by run, ascending."""
+        return run_scores(self.train, self.episodes)
+
+    @functools.cached_property
+    def best_run(self) -> int | None:
+        """The best run by the paper's rule (:func:`best_run`); for a configuration that trains nothing (a
+        source, a given policy), the run its test rows hold (run 0); None without rows."""
+        if len(self.scores):
+            return best_run(self.scores)
+        return int(self.test["run"].min()) if len(self.test) else None
+
+    @property
+    def best_test(self) -> pd.DataFrame:
+        """The best run's test rows: the rows of the paper's Table 2 (``test`` holds every tested run's)."""
+        if self.best_run is None or self.test.empty:
+            return self.test
+        return self.test[self.test["run"] == self.best_run]
+
     @property
     def episodes(self) -> int:
         return int(self.train["episode"].max()) if len(self.train) else 0
+
+
+def run_scores(train: pd.DataFrame, episodes: int) -> pd.Series:
+    """Each run's score by the paper's best-run rule, the sum of its three agents' mean rewards over its
+    final window (:func:`dribble.measures.best_run_score`, what a job ranks its runs by), indexed by run
+    in ascending order; empty without training rows."""
+    if train.empty:
+        return pd.Series(dtype=float)
+    return pd.Series({int(r): best_run_score(g, episodes) for r, g in train.groupby("run", sort=True)},
+                     dtype=float).sort_index()
+
+
+def group_best(scores: np.ndarray, groups: np.ndarray) -> np.ndarray:
+    """The position of the best run of each group (a row of positions into ``scores``, ascending) by the
+    paper's rule: the highest score, the first (lowest run) of equal ones, as ``max()`` picks in a job."""
+    groups = np.atleast_2d(np.asarray(groups, dtype=np.int64))
+    return groups[np.arange(len(groups)), np.argmax(np.asarray(scores, dtype=float)[groups], axis=1)]
+
+
+def best_run(scores: pd.Series) -> int:
+    """The best run of all (``scores`` by run, ascending: :func:`run_scores`): the one best-run rule the
+    report applies, to all runs here and to groups of runs by :func:`group_best`."""
+    return int(scores.index[group_best(scores.to_numpy(), np.arange(len(scores)))[0]])
 
 
 DISTINGUISHING = ("simulator", "profile", "noise", "seed", "experiment")  # what else tells two jobs apart
