@@ -108,9 +108,10 @@ def test_a_hundred_runs_decide_the_orderings_the_data_were_built_with(many):
         assert many[key].status == "reproduced", (key, many[key].ci, many[key].test)
     assert many["best_init_cosh"].status == "reproduced"
     assert many["dl_init_tradeoff"].status == "reproduced"
-    # Built with DL zeros faulting more than RL-FLC on average, but the claim reads the two best runs' test
-    # episodes, and DL's best run of 100 by reward faults less than RL-FLC's (7.5 against 11.5 %).
-    assert many["drl_vs_rlflc"].status == "reproduced"
+    # Built with DL zeros faulting more than RL-FLC, but with a run-to-run SD of 6 points the paper's procedure,
+    # the best of 5 runs by reward, gives the paper's 10.5 points fewer at the 97th percentile of its
+    # distribution: inside the central 95 %, so the paper's row could have come from these runs.
+    assert many["drl_vs_rlflc"].status == "reproduced" and "best of 5" in many["drl_vs_rlflc"].ci
     assert all(c.n == 100 for c in many.values() if c.unit == report.RUNS and c.n)
 
 
@@ -133,3 +134,11 @@ def test_summary_lists_every_claim_with_verdict_n_ci_and_test(tmp_path):
     claims = pd.read_csv(tmp_path / "claims.csv")
     assert {"key", "status", "verdict", "n", "statistic_ci", "test", "needed"} <= set(claims.columns)
     assert len(claims) == sum(line.startswith("- **") for line in text.splitlines())
+
+
+def test_table2_claims_use_the_best_of_5_procedure_with_more_runs_and_the_test_episodes_with_5(few, many):
+    for key in ("nash_shorter_than_dl", "nash_shorter_than_cosh", "drl_vs_rlflc"):
+        assert few[key].unit == report.EPISODES and few[key].n == 31  # one group of 5: the best runs' episodes
+        assert many[key].unit == report.RUNS and many[key].n == 100
+        assert "2000 draws of a random group of 5" in many[key].test and "central 95 %" in many[key].test
+        assert many[key].status in ("reproduced", "contradicted")

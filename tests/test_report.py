@@ -481,3 +481,48 @@ def test_the_learning_rows_best_of_5_uses_each_groups_best_run_learning_window()
     assert learning["best_of_5_lo"] >= 44.0 and learning["best_of_5_hi"] == 46.0 and learning["all_runs_mean"] == 43.0
     test = runs[(runs["table"] == "test") & (runs["measure"] == "t_dp")].iloc[0]
     assert test["best_of_5_median"] == pytest.approx(99.0 + np.mean(np.arange(1, 11) % 3))
+
+
+def test_a_table2_claim_the_best_of_5_procedure_decides_otherwise_than_the_best_of_n_row():
+    # DL's reward rule picks an outlier of its 20 runs (100 s); its other runs test at 55..65 s. NASh tests at
+    # 48 s. The best-of-N rows: NASh 52 % shorter, far from the paper's 18 % (contradicted by the episodes). The
+    # best of 5 holds the outlier in a quarter of the groups; in the rest NASh is 13-26 % shorter: the paper's
+    # 18 % is inside the central 95 % of the procedure's distribution, which reproduces it.
+    rng = np.random.default_rng(3)
+    dl_scores = list(rng.random(20))
+    dl_scores[11] = 5.0
+    dl_t_dp = list(np.linspace(55.0, 65.0, 20))
+    dl_t_dp[11] = 100.0
+    df = pd.concat([_scored_runs("DL zeros", 0, dl_scores, dl_t_dp),
+                    _scored_runs("NASh optimistic", 1, list(rng.random(20)), [48.0] * 20)])
+    configs = report.configurations(df)
+    settings = report.Settings(window=(1, 10))
+    table = report.table2(configs, settings.window, per_row=True)
+    claim = next(c for c in report.claims(configs, table, pd.DataFrame(), settings, "down")
+                 if c.key == "nash_shorter_than_dl")
+    assert claim.status == "reproduced" and claim.unit == report.RUNS and claim.n == 20
+    assert "best of 5 median" in claim.ci and "(paper 18.0" in claim.ci
+    # with 5 runs a method has one group, the best-of-N row itself: its test episodes decide, as before
+    five = pd.concat([_scored_runs("DL zeros", 0, [0.1, 0.2, 0.3, 0.4, 5.0], [55.0, 58.0, 61.0, 64.0, 100.0]),
+                      _scored_runs("NASh optimistic", 1, list(rng.random(5)), [48.0] * 5)])
+    configs = report.configurations(five)
+    table = report.table2(configs, settings.window, per_row=True)
+    claim = next(c for c in report.claims(configs, table, pd.DataFrame(), settings, "down")
+                 if c.key == "nash_shorter_than_dl")
+    assert claim.status == "contradicted" and claim.unit == report.EPISODES and claim.n == 10
+    assert table.set_index("method").loc["DL zeros", "t_dp_s"] == pytest.approx(100.0 + np.mean(np.arange(1, 11) % 3))
+
+
+def test_source_claims_read_one_tests_episodes_when_several_runs_of_a_source_are_tested():
+    # a fixed controller's runs are the same controller: its claims keep the test episodes of its first run
+    parts = [rows("Fast source", 0, phase="test", runs=3, t_dp=lambda r, e: 41 + 30 * r, pct=lambda r, e: 90),
+             rows("Best source", 1, phase="test", runs=3, t_dp=lambda r, e: 70, pct=lambda r, e: 7),
+             rows("Slow source", 2, phase="test", runs=3, t_dp=lambda r, e: 93, pct=lambda r, e: 0.5)]
+    configs = report.configurations(pd.concat(parts))
+    assert configs["Fast source"].best_run == 0 and len(configs["Fast source"].best_test) == 10
+    settings = report.Settings(window=(1, 10))
+    table = report.table2(configs, settings.window)
+    assert table.set_index("method").loc["Fast source", "t_dp_s"] == 41.0  # run 0's, not the mean of 41, 71, 101
+    claims = {c.key: c for c in report.claims(configs, table, report.training_table(configs, 50, (0.12,), "down"),
+                                              settings, "down")}
+    assert claims["sources_fast"].status == "reproduced" and claims["sources_fast"].n == 10

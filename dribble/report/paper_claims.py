@@ -13,7 +13,8 @@ from .. import thresholds as th
 from .configuration import FAMILY_ORDER, PAPER_BEST, Q_ORDER, SOURCE_ORDER, Configuration, best_of, find, learned
 from .formatting import episodes_text, interval, number, p_value
 from .settings import Settings
-from .tables import paper_index, run_level, table2_episodes
+from .tables import (BEST_OF, MEASURES, best_of_k, central, paper_index, percentile_of, run_level, run_values,
+                     table2_episodes)
 
 # Claim checks: how close counts as "reproduced" (declared here so that the summary can say it).
 RATIO_FACTOR = 1.5        # time-to-threshold ratios within a factor 1.5 of the paper's
@@ -155,10 +156,62 @@ def _paper_d(a: Configuration, b: Configuration, column: str) -> float | None:
     return st.paper_d(ra[mean], ra[f"{column}_sd"], rb[mean], rb[f"{column}_sd"])
 
 
+def _procedure_draws(c: Configuration, window: tuple[int, int]) -> pd.DataFrame | None:
+    """The distribution of the per-row Table 2 row the paper's procedure gives ``c`` (:func:`.tables.best_of_k`):
+    one row a group of 5 runs; None when undefined (nothing trained, or a group's best run not tested)."""
+    draws = best_of_k(run_values(c, window, per_row=True))
+    return None if draws.empty or draws[list(MEASURES)].isna().to_numpy().any() else draws
+
+
+def _paired(draws: list[pd.DataFrame]) -> list[pd.DataFrame]:
+    """Draw i of a claim: each method's best-of-5 row of a group of its own. The first method's groups in their
+    order, each other method's under a seeded permutation (so that no draw pairs the same run numbers, which
+    share their random streams), a method with one group (N <= 5) the same in every draw."""
+    count = max(len(d) for d in draws)
+    out = []
+    for j, d in enumerate(draws):
+        if len(d) == 1:
+            order = np.zeros(count, dtype=np.int64)
+        else:
+            order = np.arange(count) if j == 0 else np.random.default_rng([st.SEED, j]).permutation(len(d))
+        out.append(d.iloc[order].reset_index(drop=True))
+    return out
+
+
+def _procedure_claim(key: str, text: str, methods: list[Configuration], window: tuple[int, int],
+                     statistics: list[tuple], ours: str) -> Claim | None:
+    """A Table 2 claim judged against the paper's procedure run on our runs: for :data:`.tables.GROUPS` draws,
+    each method's Table 2 row as the paper made it (the best of 5 random runs by the final-window reward sum),
+    and each statistic ``(name, f(a, b), paper's value, digits)`` of those rows. Contradicted when a paper's
+    value lies outside the central 95 % of its statistic's distribution, else reproduced. None (the caller
+    keeps the test-episode verdict) when there is only one group (N <= 5 for every method) or a draw is
+    undefined (:func:`_procedure_draws`)."""
+    draws = [_procedure_draws(c, window) for c in methods]
+    if any(d is None for d in draws) or all(len(d) == 1 for d in draws):
+        return None
+    rows = _paired(draws)
+    shown, outside = [], False
+    for name, f, p0, digits in statistics:
+        v = np.asarray(f(*rows), dtype=float)
+        lo, hi = central(v)
+        outside = outside or not (lo <= p0 <= hi)
+        shown.append(f"{name}: best of {BEST_OF} median {number(float(np.median(v)), digits)} "
+                     f"[{number(lo, digits)}, {number(hi, digits)}] (paper {number(p0, digits)}, at its "
+                     f"{percentile_of(v, p0):.1f} percentile)")
+    runs = ", ".join(f"{c.label} {c.runs}" for c in methods)
+    test = (f"the paper's procedure on our runs: {len(rows[0])} draws of a random group of {BEST_OF} of each "
+            f"method's N runs (N: {runs}; seed {st.SEED}), each group's best run by the final-window reward sum "
+            "giving the method's Table 2 row; the paper's value outside the central 95 % of the statistic's "
+            "distribution over the draws contradicts, inside it reproduces")
+    return Claim(text, CONTRADICTED if outside else REPRODUCED, ours, key, min(c.runs for c in methods), RUNS,
+                 "; ".join(shown), test)
+
+
 def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.DataFrame, settings: Settings,
            direction: str) -> list[Claim]:
-    """Every claim of the paper's section 6 as a hypothesis on run-level values (or, for Table 2's
-    claims, on the test episodes of each best run), with its verdict."""
+    """Every claim of the paper's section 6 as a hypothesis on run-level values (for Table 2's claims, on
+    the distribution of the paper's best-of-5 procedure over our runs, or with N <= 5 on the test
+    episodes of each best run), with its verdict."""
     out: list[Claim] = []
     paper = reference.CLAIMS
     tested = set(table["method"]) if len(table) else set()
@@ -225,7 +278,8 @@ def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.
                          f"{100 * paper['nash_over_dl']:.1f} % of DL's and {100 * paper['nash_over_cosh']:.1f} % of "
                          "CoSh's", NOT_CHECKED, "needs trained DL, CoSh and NASh runs", "nash_over_dl"))
 
-    # Table 2: NASh's t_DP against DL's and CoSh's: the test episodes of each best run.
+    # Table 2: NASh's t_DP against DL's and CoSh's: the paper's best-of-5 procedure on our runs, or (N <= 5)
+    # the episodes of each best run's row.
     labels = {f: (c.label if c is not None else None) for f, c in picks.items()}
     t2_unit_note = "unit: the test episodes of each best run (Table 2), a statement about the tested policies"
     for other, key in (("DL", "nash_shorter_than_dl"), ("CoSh", "nash_shorter_than_cosh")):
@@ -233,13 +287,23 @@ def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.
         if labels["NASh"] in tested and labels[other] in tested:
             a = table2_episodes(picks["NASh"], settings.window)["t_dp"].to_numpy()
             b = table2_episodes(picks[other], settings.window)["t_dp"].to_numpy()
-            r = st.ratio(a, b)
-            iv = st.Interval(1 - r.estimate, 1 - r.hi, 1 - r.lo, r.n)
-            p0 = paper[key] / 100
-            out.append(_value_claim(key, text, iv, p0, p0 - SPEEDUP_POINTS / 100, p0 + SPEEDUP_POINTS / 100,
-                                    EPISODES, "% shorter, 100 (1 - mean NASh / mean " + other + ")", 1,
-                                    f"{labels['NASh']} {number(a.mean())} s ({len(a)} episodes), {labels[other]} "
-                                    f"{number(b.mean())} s ({len(b)} episodes); {t2_unit_note}", scale=100.0))
+            pa, pb = _paper_row(picks["NASh"]), _paper_row(picks[other])
+            best_n = (f"best of N (our Table 2 rows): {labels['NASh']} {number(a.mean())} s, {labels[other]} "
+                      f"{number(b.mean())} s, {number(100 * (1 - a.mean() / b.mean()), 1)} % shorter"
+                      + (f"; the paper's rows: {pa['t_dp_s']:.2f} s and {pb['t_dp_s']:.2f} s"
+                         if pa is not None and pb is not None else ""))
+            claim = _procedure_claim(key, text, [picks["NASh"], picks[other]], settings.window, [
+                (f"% shorter, 100 (1 - NASh / {other} t_DP)", lambda x, y: 100 * (1 - x["t_dp"] / y["t_dp"]),
+                 paper[key], 1)], best_n)
+            if claim is None:
+                r = st.ratio(a, b)
+                iv = st.Interval(1 - r.estimate, 1 - r.hi, 1 - r.lo, r.n)
+                p0 = paper[key] / 100
+                claim = _value_claim(key, text, iv, p0, p0 - SPEEDUP_POINTS / 100, p0 + SPEEDUP_POINTS / 100,
+                                     EPISODES, "% shorter, 100 (1 - mean NASh / mean " + other + ")", 1,
+                                     f"{labels['NASh']} {number(a.mean())} s ({len(a)} episodes), {labels[other]} "
+                                     f"{number(b.mean())} s ({len(b)} episodes); {t2_unit_note}", scale=100.0)
+            out.append(claim)
         else:
             out.append(Claim(text, NOT_CHECKED, f"needs Table 2 rows of NASh and {other}", key))
 
@@ -253,7 +317,8 @@ def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.
     else:
         out.append(Claim(text, NOT_CHECKED, "needs DL, CoSh and NASh runs", "nash_fastest"))
 
-    # D-RL against RL-FLC (Table 2 rows: the best runs' test episodes).
+    # D-RL against RL-FLC (Table 2 rows): the paper's best-of-5 procedure on our runs, or (N <= 5) the best
+    # runs' test episodes.
     # The paper's numbers: its text's speed-up, and the difference of the two rows of Table 2 in %t_FS.
     ref = reference.table2()
     fewer = ref["pct_t_fs"].iat[reference.row_index(RLFLC)] - ref["pct_t_fs"].iat[reference.row_index(DL_ZEROS)]
@@ -263,7 +328,18 @@ def claims(configs: dict[str, Configuration], table: pd.DataFrame, training: pd.
     if labels["DL"] in tested and rlflc is not None:
         d = table2_episodes(picks["DL"], settings.window)
         f = table2_episodes(rlflc, settings.window)
-        out.append(_ordering_claim("drl_vs_rlflc", text, [
+        pd_, pf = _paper_row(picks["DL"]), _paper_row(rlflc)
+        best_n = (f"best of N (our Table 2 rows): {labels['DL']} {number(d['t_dp'].mean())} s, "
+                  f"{number(d['pct_t_fs'].mean())} %; {rlflc.label} {number(f['t_dp'].mean())} s, "
+                  f"{number(f['pct_t_fs'].mean())} %"
+                  + (f"; the paper's rows: {pd_['t_dp_s']:.2f} s, {pd_['pct_t_fs']:.2f} % and {pf['t_dp_s']:.2f} s, "
+                     f"{pf['pct_t_fs']:.2f} %" if pd_ is not None and pf is not None else ""))
+        claim = _procedure_claim("drl_vs_rlflc", text, [picks["DL"], rlflc], settings.window, [
+            ("% faster, 100 (1 - D-RL / RL-FLC t_DP)", lambda x, y: 100 * (1 - x["t_dp"] / y["t_dp"]),
+             paper["drl_faster_than_rlflc"], 1),
+            ("points fewer faults, RL-FLC - D-RL %t_FS", lambda x, y: y["pct_t_fs"] - x["pct_t_fs"], fewer, 2)],
+            best_n)
+        out.append(claim if claim is not None else _ordering_claim("drl_vs_rlflc", text, [
             Comparison(f"{labels['DL']} < {rlflc.label}: {col}", d[col].to_numpy(), f[col].to_numpy(), "less",
                        _paper_d(picks["DL"], rlflc, col)) for col in ("t_dp", "pct_t_fs")],
             EPISODES, t2_unit_note))

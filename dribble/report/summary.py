@@ -9,6 +9,7 @@ from .. import thresholds as th
 from .configuration import FAMILY_ORDER, Configuration, best_of, identical_families
 from .formatting import episodes_text, mean_se_ci, number, percent
 from .paper_claims import ASYMPTOTE_SLACK, RATIO_FACTOR, SPEEDUP_POINTS, claims_markdown
+from .tables import BEST_OF, GROUPS
 from .settings import Settings
 
 STATISTICS_NOTE = (
@@ -105,7 +106,9 @@ def summary_markdown(configs, table, training, claim_list, settings: Settings, d
     if len(table):
         lines += ["## Table 2", "", "See `table2.md`: each row as the paper's was made (`table2_per_row.csv`; the "
                   "claims below use it) and every row by the test protocol (test episodes "
-                  f"{settings.window[0]}..{settings.window[1]}, `table2.csv`).", ""]
+                  f"{settings.window[0]}..{settings.window[1]}, `table2.csv`), each the best run's, and both over "
+                  "runs (`table2_runs.csv`): every run's row value and the distribution of the paper's best-of-5 "
+                  "procedure.", ""]
     if claim_list:
         lines += ["## Claims of the paper (section 6)", "",
                   "Each claim is a hypothesis with a declared statistic and test (also in `claims.csv`). "
@@ -121,12 +124,17 @@ def summary_markdown(configs, table, training, claim_list, settings: Settings, d
                   "alpha 0.05, 80 % power, normal approximation) for the larger of the observed Cohen's d and the "
                   "paper's (from Table 2's means and SDs, where the claim is about Table 2); for a value, the n at "
                   "which the CI, shrinking as 1/sqrt(n), would exclude the paper's value or fit in the tolerance.", "",
-                  "Units. Claims about the method use every run (each run's final-window mean; N = runs). Claims "
-                  "the paper makes from Table 2 (NASh's shorter t_DP, D-RL against RL-FLC, the sources) use the "
-                  "episodes of each Table 2 row (the best run's test episodes in the window, or for a `learning` "
-                  "row its final training window), as the paper's SDs do: they speak about the one tested policy "
-                  "of each method, not about the method; \"NASh learns faster dribbling\" is the same ordering "
-                  "on all runs. Claims that fail by construction (the Q initializations in the original profile) "
-                  "are not tested.", ""]
+                  "Units. Claims about the method use every run (each run's final-window mean; N = runs). The "
+                  "claims the paper makes from Table 2 rows of learned methods (NASh's shorter t_DP, D-RL against "
+                  f"RL-FLC) are judged against the paper's procedure run on our runs: for {GROUPS} draws, each "
+                  f"method's row as the paper made it, from the best of a random group of {BEST_OF} of its runs by "
+                  "the final-window reward sum (its test window, or for a `learning` row its final training "
+                  "window), and the claim's statistic of those rows; the paper's value outside the central 95 % of "
+                  f"that distribution contradicts the claim, inside it reproduces it. With N <= {BEST_OF} runs there "
+                  "is only one group, the best run itself, and the claim uses the episodes of each Table 2 row, as "
+                  "the paper's SDs do: a statement about the one tested policy of each method. The sources are "
+                  "fixed controllers: their claims use their test episodes. \"NASh learns faster dribbling\" is "
+                  "the ordering on all runs. Claims that fail by construction (the Q initializations in the "
+                  "original profile) are not tested.", ""]
         lines += claims_markdown(claim_list)
     return "\n".join(lines)
