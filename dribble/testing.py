@@ -22,7 +22,16 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from .interfaces import TERMINATIONS
+from .protocol import BAD_AGENT, STEPS, TERM
 from .runner import Plugins, build, choose_engine, run_test_protocol, train
+
+
+def skip(reason: str) -> None:
+    """Skip the check that calls it, saying why (pytest's skip: a check that does not apply is reported as
+    skipped, never as passed)."""
+    import pytest
+
+    pytest.skip(reason)
 
 DEFAULT_JOB = {"simulator": "kinematic", "learner": "decentralized", "q_init": "zeros", "transfer": "none",
                "source": "best"}
@@ -76,16 +85,16 @@ class PluginTestSuite:
 
     def test_the_compiled_path_agrees_bit_for_bit(self):
         p = self.build()
-        if choose_engine(p, "auto") is None:  # no compiled path for these plugins: nothing to compare
-            return
+        if choose_engine(p, "auto") is None:
+            skip("no compiled path for these plugins: nothing to compare")
         self.assert_same(self.run("fast"), self.run("reference"))
 
     def test_episodes_end_with_a_known_termination(self):
         stats = self.run("reference")
         for rows in (stats["train"], stats["test"]):
-            assert (rows[:, 0] >= 1).all()
-            assert set(rows[:, 5].astype(int)) <= set(range(1, len(TERMINATIONS)))
-            assert (rows[:, 6] == 0).all()
+            assert (rows[:, STEPS] >= 1).all()
+            assert set(rows[:, TERM].astype(int)) <= set(range(1, len(TERMINATIONS)))  # never "running"
+            assert (rows[:, BAD_AGENT] == 0).all()  # no agent's update went non-finite
 
 
 class SimulatorTestSuite(PluginTestSuite):
@@ -137,7 +146,7 @@ class SimulatorTestSuite(PluginTestSuite):
         sim = self.build().simulator
         layout = sim.state_layout()
         if layout is None:
-            return
+            skip("the simulator has no state layout: replays cannot draw it")
         sim.reset(seed=0)
         assert {"x", "y", "theta", "ball_x", "ball_y"} <= set(layout)
         assert all(0 <= i < len(sim.world) for i in layout.values())

@@ -86,26 +86,33 @@ class TestCentralized(LearnerTestSuite):
 
 
 class TestSourceOnly(LearnerTestSuite):
-    learner = "source_only"
-
-    def test_another_run_draws_other_numbers(self):
-        pass  # nothing is learned: only the world's draws differ, and a run has no training rows
+    learner = "source_only"  # nothing is learned: another run differs by its world's (test) draws alone
 
 
-@pytest.mark.parametrize("name", ["cosh", "nash", "ppr"])
-def test_transfers_conform(name):
-    suite = type(f"Transfer_{name}", (TransferTestSuite,), {"transfer": name})()
-    for check in ("test_the_same_seed_gives_the_same_numbers", "test_the_compiled_path_agrees_bit_for_bit",
-                  "test_episodes_end_with_a_known_termination", "test_select_picks_an_action_of_the_row"):
-        getattr(suite, check)()
+# Every built-in transfer and source through its suite, one test per check, so that one failing check
+# cannot hide the others.
+class TestCoSh(TransferTestSuite):
+    transfer = "cosh"
 
 
-@pytest.mark.parametrize("name", ["best", "fast", "slow"])
-def test_sources_conform(name):
-    suite = type(f"Source_{name}", (SourceTestSuite,), {"source": name})()
-    for check in ("test_the_same_seed_gives_the_same_numbers", "test_the_compiled_path_agrees_bit_for_bit",
-                  "test_speeds_are_three_finite_numbers"):
-        getattr(suite, check)()
+class TestNASh(TransferTestSuite):
+    transfer = "nash"
+
+
+class TestPPR(TransferTestSuite):
+    transfer = "ppr"  # plain Python: its compiled-path check is skipped, saying why
+
+
+class TestBestSource(SourceTestSuite):
+    source = "best"
+
+
+class TestFastSource(SourceTestSuite):
+    source = "fast"
+
+
+class TestSlowSource(SourceTestSuite):
+    source = "slow"
 
 
 def test_a_plain_python_transfer_is_run_step_by_step():
