@@ -262,6 +262,12 @@ def main() -> None:
     if "--version" in sys.argv[1:]:  # Hydra's own --version would print only Hydra's
         print(version_line())
         return
+    from . import config_code
+
+    trusted = config_code.TRUST_FLAG in sys.argv[1:]
+    if trusted:  # ours, not Hydra's: taken off before Hydra reads the command line
+        sys.argv = [a for a in sys.argv if a != config_code.TRUST_FLAG]
+    config_code.install(trusted)
     _single_threaded()  # before numpy and numba are imported, so that every worker inherits it
     registry.load_plugins()  # registers every plugin's config in Hydra's ConfigStore
     from .schema import store_schema

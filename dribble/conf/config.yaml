@@ -43,4 +43,6 @@ hydra:
       exp3_nash, exp4_sources, table2, paper, sim2sim, centralized).
     footer: |-
       `dribble-plugins` lists every plugin with its fields; README.md and docs/ explain the rest.
+      --trust-config-code lets a config's hydra.callbacks, launcher, sweeper or logging name code
+      other than dribble's, Hydra's and logging's own (refused otherwise).
       Use --hydra-help for Hydra's own options.
