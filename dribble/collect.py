@@ -111,13 +111,18 @@ def job_dirs(sweep_dir: Path) -> list[Path]:
     return sorted(dirs, key=lambda p: int(p.name))
 
 
+def check_sweep_dir(sweep_dir: Path) -> None:
+    """Refuse a folder that is not a sweep's (nothing is written into it)."""
+    if not sweep_dir.is_dir() or not is_sweep_dir(sweep_dir):
+        raise CollectError(f"{sweep_dir} is not a sweep folder (expected its multirun.yaml or numbered job folders, "
+                           "and no job.json of its own)")
+
+
 def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None = None) -> dict[str, Any]:
     """Collect the sweep; ``into`` receives the job summary before the report is drawn, so a
     report that fails cannot hide failed jobs."""
     sweep_dir = Path(sweep_dir)
-    if not sweep_dir.is_dir() or not is_sweep_dir(sweep_dir):
-        raise CollectError(f"{sweep_dir} is not a sweep folder (expected its multirun.yaml or numbered job folders, "
-                           "and no job.json of its own)")
+    check_sweep_dir(sweep_dir)
     for name in SWEEP_TABLES:
         if not _written_by_collect(sweep_dir / name):
             raise CollectError(f"{sweep_dir / name}: refusing to replace a file a collection did not write")
@@ -289,8 +294,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"dribble-collect: error: {args.sweep_dir} is not a folder", file=sys.stderr)
         return 2
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    from .locks import LockedError, locked
+
     try:
-        summary = collect(args.sweep_dir, figures=not args.no_figures)
+        check_sweep_dir(args.sweep_dir)  # before its lock file is made in it
+        with locked(args.sweep_dir, "sweep folder"):  # a running sweep holds it until its own collection is written
+            summary = collect(args.sweep_dir, figures=not args.no_figures)
+    except LockedError as e:
+        print(f"dribble-collect: error: {e}", file=sys.stderr)
+        return 1
     except Exception as e:
         print(f"dribble-collect: error: {describe_error(e)}", file=sys.stderr)
         return 1

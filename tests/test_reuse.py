@@ -338,6 +338,27 @@ def test_collect_refuses_a_job_folder_and_deletes_nothing(done_job, capsys):
     assert sorted(p.name for p in job_dir.rglob("*")) == before
 
 
+def test_collect_refuses_a_sweep_folder_a_running_sweep_holds(done_job, tmp_path_factory, capsys):
+    """A sweep holds its folder's lock until its own collection is written: dribble-collect meanwhile
+    refuses in one line and writes nothing, then collects once the lock is free."""
+    from dribble.locks import acquire, release
+
+    _, job_dir = done_job
+    sweep = tmp_path_factory.mktemp("sweep")
+    shutil.copytree(job_dir, sweep / "0")
+    fd = acquire(sweep, "sweep folder")  # as CollectCallback.on_multirun_start does
+    try:
+        assert collect_main([str(sweep), "--no-figures"]) == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith(f"dribble-collect: error: sweep folder {sweep} is in use by "
+                                                   f"another dribble process (PID {os.getpid()})")
+        assert not (sweep / "episodes.parquet").exists() and not (sweep / "summary.md").exists()
+    finally:
+        release(fd)
+    assert collect_main([str(sweep), "--no-figures"]) == 0
+    assert (sweep / "episodes.parquet").exists()
+
+
 def test_collect_never_replaces_a_table_it_did_not_write(done_job, tmp_path_factory, capsys):
     _, job_dir = done_job
     sweep = tmp_path_factory.mktemp("sweep")
