@@ -113,11 +113,13 @@ def _locked_task(cfg: DictConfig, job_dir: Path, job_num, multirun: bool, overri
     try:
         record, why = check_complete(cfg, job_dir)
         if record is not None:
-            log.info("job %s is complete in %s: skipped (resume=false to redo it)", record["method"], job_dir)
+            log.info("job %s is complete: skipped (resume=false to redo it); results in %s", record["method"], job_dir)
             return _returned(cfg, {**record, "resumed": True})
         if why:
             log.info("job in %s is redone: %s", job_dir, why)
-        return _returned(cfg, Job(cfg, job_dir, job_num).run())
+        record = Job(cfg, job_dir, job_num).run()
+        log.info("job %s: results in %s", record["method"], job_dir)  # every job's last line names its folder
+        return _returned(cfg, record)
     except Exception as e:  # recorded, so the sweep goes on and collection sees it
         message = str(e) if isinstance(e, ConfigError) else f"{type(e).__name__}: {summarize(e)}"
         write_json(job_dir / "job.json", {"status": "failed", "error": message,

@@ -505,6 +505,9 @@ class Job:
         written = ["episodes.parquet", *(f"policies/run_{r}.{ext}" for r in scores for ext in ("npz", "yaml"))]
         rows, steps = len(episodes), int(episodes["steps"].sum()) if len(episodes) else 0
         objective, final = self.objective(episodes, best), _final_values(episodes, p.learner.cfg)
+        test_row = test_result(episodes, best, ev.window) if ev.enabled else None
+        if test_row is not None:
+            log.info("%s %s", self.method, describe_test(test_row))
         curve = episodes[CURVE_COLUMNS] if cfg.figures and len(episodes) else None
         del episodes  # the figure reads a few columns: the full rows are not held while it is drawn
         if curve is not None:
@@ -522,7 +525,7 @@ class Job:
                   "scores": scores, "learning": learning, "seconds": time.perf_counter() - t0, "rows": rows,
                   "steps": steps,
                   "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-                  "objective": objective}
+                  "objective": objective, "test": test_row}
         t_log = time.perf_counter()
         self.logger.finish({**record, "final": final}, [self.dir / f for f in written])
         record["logger_seconds"] = self.logger_seconds + time.perf_counter() - t_log  # what tracking cost
@@ -532,6 +535,26 @@ class Job:
 
 LEARNING_COLUMNS = ["run", "episode", "t_dp", "pct_t_fs", "termination"]  # what learning_summary reads
 CURVE_COLUMNS = ["method", "run", "phase", "episode", "t_dp", "pct_t_fs"]  # what the job's learning curve reads
+
+
+def test_result(episodes: pd.DataFrame, run: int, window) -> dict | None:
+    """The test protocol's result of ``run`` (the best one, or a given policy's run 0): t_DP and %t_FS,
+    mean and SD (ddof = 1) over test episodes window[0]..window[1], as a row of Table 2."""
+    lo, hi = (int(w) for w in window)
+    rows = episodes[(episodes["phase"] == "test") & (episodes["run"] == run) & episodes["episode"].between(lo, hi)]
+    if rows.empty:
+        return None
+    sd = (lambda c: float(rows[c].std(ddof=1)) if len(rows) > 1 else 0.0)
+    return {"run": int(run), "window": [lo, hi], "episodes": int(len(rows)),
+            "t_dp": float(rows["t_dp"].mean()), "t_dp_sd": sd("t_dp"),
+            "pct_t_fs": float(rows["pct_t_fs"].mean()), "pct_t_fs_sd": sd("pct_t_fs")}
+
+
+def describe_test(t: dict) -> str:
+    """"test of run 3: t_DP 47.21 ± 2.05 s, %t_FS 1.20 ± 3.01 (mean ± SD over test episodes 70..100, 31 episodes)"."""
+    return (f"test of run {t['run']}: t_DP {t['t_dp']:.2f} ± {t['t_dp_sd']:.2f} s, %t_FS {t['pct_t_fs']:.2f} ± "
+            f"{t['pct_t_fs_sd']:.2f} (mean ± SD over test episodes {t['window'][0]}..{t['window'][1]}, "
+            f"{t['episodes']} episodes)")
 
 
 def _final_values(episodes: pd.DataFrame, learner_cfg) -> dict[str, float]:

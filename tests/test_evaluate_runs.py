@@ -65,3 +65,15 @@ def test_a_given_policy_is_tested_once_as_run_0(compose_config, tmp_path, both):
 def test_evaluate_runs_is_one_of_all_and_best(compose_config, tmp_path):
     with pytest.raises(ConfigError, match="evaluate.runs"):
         Job(compose_config(*SMALL, "store=null", "evaluate.runs=every"), tmp_path)
+
+
+def test_the_job_record_and_log_give_the_best_runs_test_result(both, caplog):
+    (rows, record), (_, rec_best) = both
+    t = record["test"]
+    best = rows[(rows["phase"] == "test") & (rows["run"] == record["best_run"]) & rows["episode"].between(5, 10)]
+    assert (t["run"], t["window"], t["episodes"]) == (record["best_run"], [5, 10], 6)
+    assert t["t_dp"] == pytest.approx(best["t_dp"].mean()) and t["pct_t_fs_sd"] == pytest.approx(best["pct_t_fs"].std())
+    assert rec_best["test"] == t  # the same policy and streams whichever runs were tested
+    from dribble.job import describe_test
+
+    assert describe_test(t).startswith(f"test of run {t['run']}: t_DP {t['t_dp']:.2f} ± ")
