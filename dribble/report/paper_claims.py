@@ -412,7 +412,8 @@ def _episode(at: int | None) -> float:
 
 def _rules_text(settings: Settings, t_max: float) -> str:
     """The rules a time to threshold was read with, in words."""
-    smoother = (f"rloess over {settings.span:g} of the episodes" if settings.smoother == "rloess"
+    share = f"{100 * settings.span:g} %" if settings.span < 1 else f"{settings.span:g}"
+    smoother = (f"rloess over {share} of the episodes" if settings.smoother == "rloess"
                 else f"{settings.smooth}-episode moving average")
     crossing = "first episode at or after the highest F" if settings.crossing == "after_peak" else "first episode"
     t_rule = "the largest smoothed mean t_DP compared" if isinstance(settings.t_max, str) else "fixed"
