@@ -106,16 +106,20 @@ def test_table2_has_every_row_of_the_paper(ours):
 
 
 # == claims of section 6: the verdicts of the report (dribble.report.claims) ======================
-# Kept apart from the Table 2 bands above. Measured at seed 0, 5 runs, experiment=table2 in the
+# Kept apart from the Table 2 bands above. Measured at seed 0, 5 runs (so the Table 2 claims use the test
+# episodes of each best run: one group of 5), experiment=table2 in the
 # original profile, after r_x's penalty, the walk limits, RL-FLC's lookup, the ball-line goal and the
 # trace cutoff followed the original; each verdict rests on the statistics the summary declares (permutation tests of
 # Welch's t, bootstrap CIs, seed 0), so the same table gives the same verdicts. Re-derive this block
 # together with the bands when the model changes.
 EXPECTED_VERDICTS = {
     "dl_asymptote": "undecided",             # DL zeros' mean F settles at 1190 [1094, 1769]: holds 1500, wider than +-300
-    "nash_reach_0.12": "contradicted",       # no NASh run reaches F = 0.12 within 2000 episodes
-    "nash_over_dl_0.12": "undecided",        # nor does any DL or CoSh run: the ratio's CI is undefined
-    "nash_over_cosh_0.12": "undecided",
+    # Time to threshold as the authors computed Figure 5 (rloess-smoothed mean curves, t_max compared = 69.8 s,
+    # the first crossing after the peak): NASh's mean F levels off at 0.14-0.15 and never reaches 0.12 in 5 runs
+    # (at 100 runs it does, at episode 957 [392, never]), while DL's reaches it at 1186 and CoSh's at 1030.
+    "nash_reach": "contradicted",            # never [529, never] against the paper's 331
+    "nash_over_dl": "undecided",             # never / 1186: the bootstrap's ratios are mostly never / never
+    "nash_over_cosh": "contradicted",        # never [57.4 %, never] against 39.5 %
     "nash_shorter_than_dl": "reproduced",    # 18.0 % [12.6, 23.0]: holds 18 %, inside +-10 points
     "nash_shorter_than_cosh": "reproduced",  # 14.0 % [11.9, 17.5] against the learning row: holds 15.9 %
     "nash_fastest": "reproduced",            # over runs NASh's final t_DP is 9 s below DL's and CoSh's, p = 0.004
