@@ -105,32 +105,10 @@ def _solve(s0, s1, s2, s3, s4, t0, t1, t2, fallback):
 
 
 @njit(cache=True)
-def _local_fit(y, w, i, lo, hi, dmax):
-    """The weighted local quadratic at point ``i`` over points lo..hi: the fit's value at ``i``.
-    Weights: tricube of |j - i| / dmax times ``w[j]``; x scaled by dmax for conditioning."""
-    s0 = s1 = s2 = s3 = s4 = t0 = t1 = t2 = 0.0
-    scale = 1.0 / dmax
-    for j in range(lo, hi + 1):
-        x = (j - i) * scale
-        x2 = x * x
-        a = max(1.0 - x2 * abs(x), 0.0)
-        wt = a * a * a * w[j]
-        wx = wt * x
-        wx2 = wt * x2
-        s0 += wt
-        s1 += wx
-        s2 += wx2
-        s3 += wx2 * x
-        s4 += wx2 * x2
-        t0 += wt * y[j]
-        t1 += wx * y[j]
-        t2 += wx2 * y[j]
-    return _solve(s0, s1, s2, s3, s4, t0, t1, t2, y[i])
-
-
-@njit(cache=True)
-def _sparse_fit(y, w, i, points, dmax):
-    """:func:`_local_fit` over the given points only (those of non-zero weight in a wide window)."""
+def _local_fit(y, w, i, points, dmax):
+    """The weighted local quadratic at point ``i`` over ``points`` (a window's indices, or only those of
+    non-zero weight in a wide one): the fit's value at ``i``. Weights: tricube of |j - i| / dmax times
+    ``w[j]``; x scaled by dmax for conditioning."""
     s0 = s1 = s2 = s3 = s4 = t0 = t1 = t2 = 0.0
     scale = 1.0 / dmax
     for j in points:
@@ -196,6 +174,7 @@ def _rloess_row(y, span, iterations):
     tab = _tables(h, extra)
     centre = h + extra
     k0, k1, k2, k3, k4 = tab[0, 0], tab[1, 0], tab[2, 0], tab[3, 0], tab[4, 0]
+    index = np.arange(n)  # windows as views of it
     w = np.ones(n)
     c = np.empty(n)
     lo = np.empty(n, np.int64)
@@ -206,7 +185,7 @@ def _rloess_row(y, span, iterations):
         if i - lo[i] == h and hi[i] - i == h:
             c[i] = _tabled_fit(y, w, i, -h, h, k0, k1, k2, k3, k4, centre)
         else:
-            c[i] = _local_fit(y, w, i, lo[i], hi[i], max(i - lo[i], hi[i] - i))
+            c[i] = _local_fit(y, w, i, index[lo[i]:hi[i] + 1], max(i - lo[i], hi[i] - i))
     ymax = 0.0
     for j in range(n):
         ymax = max(ymax, abs(y[j]))
@@ -232,7 +211,7 @@ def _rloess_row(y, span, iterations):
                 if i - a == h and b - i == h:
                     fit[i] = _tabled_fit(y, w, i, -h, h, k0, k1, k2, k3, k4, centre)
                 else:
-                    fit[i] = _local_fit(y, w, i, a, b, max(i - a, b - i))
+                    fit[i] = _local_fit(y, w, i, index[a:b + 1], max(i - a, b - i))
                 continue
             # the span nearest points of non-zero weight (all of them when there are no more), and
             # every point of non-zero weight as near as the farthest of them: all points within the
@@ -257,6 +236,6 @@ def _rloess_row(y, span, iterations):
                                      tab[4, r], centre)
             else:  # a wide one: only its points of non-zero weight
                 first, last = left - zeros[left], right + 1 - zeros[right + 1]
-                fit[i] = _sparse_fit(y, w, i, kept[first:last], d)
+                fit[i] = _local_fit(y, w, i, kept[first:last], d)
         c = fit
     return c
