@@ -64,7 +64,8 @@ class Claim:
         unit = "runs" if self.unit == RUNS else "test episodes"
         if self.needed is None:
             if "CI undefined" in self.ci:
-                return "The CI is undefined (too few runs reach the threshold): more runs of this length cannot decide it"
+                return ("The CI is undefined: in most resamples neither time is finite (the threshold is not reached "
+                        "within the episodes run)")
             return "More samples cannot be sized: no effect observed (equal, or constant, values)"
         return f"About {self.needed} {unit} per group would decide it (80 % power)"
 
