@@ -97,19 +97,28 @@ def check(cfg: DictConfig) -> None:
             _logging(OmegaConf.to_container(node, resolve=False), key)
 
 
+def check_folder_names(cfg: DictConfig) -> None:
+    """Refuse an ``experiment_name`` that is not one folder's name before Hydra makes the sweep's folder
+    from it (``outputs/multirun/${experiment_name}/...``: ``../../x`` would write outside outputs/)."""
+    from .schema import plain_name
+
+    name = cfg.get("experiment_name") if isinstance(cfg, DictConfig) else None
+    if name is not None and plain_name(name) is not None:
+        raise ConfigError("experiment_name", name, plain_name(name))
+
+
 def install(trusted: bool) -> None:
     """Check every config Hydra composes (the primary one and each job's), right after composing it and
-    before Hydra configures logging, instantiates callbacks or builds a launcher or sweeper."""
+    before Hydra configures logging, makes a folder, instantiates callbacks or builds a launcher or sweeper."""
     from hydra._internal.config_loader_impl import ConfigLoaderImpl
 
     original = getattr(ConfigLoaderImpl.load_configuration, "__wrapped__", ConfigLoaderImpl.load_configuration)
-    if trusted:
-        ConfigLoaderImpl.load_configuration = original
-        return
 
     def load_configuration(self, *args, **kwargs):
         cfg = original(self, *args, **kwargs)
-        check(cfg)
+        check_folder_names(cfg)
+        if not trusted:
+            check(cfg)
         return cfg
 
     load_configuration.__wrapped__ = original

@@ -282,8 +282,13 @@ class Job:
         need = tables * (cfg.runs + 3) + rows * ROW_BYTES  # an upper bound: the job keeps the best run's tables
         if need <= have:
             return
-        if rows * ROW_BYTES >= tables * (cfg.runs + 3):
-            key, value = ("learner.episodes", episodes) if cfg.runs * episodes >= test else ("evaluate.episodes", test)
+        one_run = tables * 4 + (rows // cfg.runs) * ROW_BYTES  # what a job of a single run needs
+        if one_run <= have:  # one run fits: there are too many of them
+            key, value = "runs", cfg.runs
+            what = f"{cfg.runs} runs of {rows // cfg.runs} episode rows and tables of {_size(tables)} each"
+        elif rows * ROW_BYTES >= tables * (cfg.runs + 3):
+            key, value = (("learner.episodes", episodes) if cfg.runs * episodes >= test
+                          else ("evaluate.episodes", int(cfg.evaluate.episodes)))
             what = f"{rows} episode rows ({cfg.runs} runs)"
         else:
             key, value = _largest_size(p.learner.cfg, "learner")

@@ -27,6 +27,12 @@ def _seed(v: Any) -> str | None:
     return nonneg_int(v) or (None if v <= MAX_SEED else f"an integer <= 2**63 - 1 = {MAX_SEED}")
 
 
+def plain_name(v: Any) -> str | None:
+    """A name that is one folder of a path (``experiment_name`` names the sweep's folder under outputs/)."""
+    ok = isinstance(v, str) and v not in ("", ".", "..") and "/" not in v and "\\" not in v and v.isprintable()
+    return None if ok else "a plain name (no / or \\, not . or ..): the sweep's folder under outputs/multirun/"
+
+
 def _finite_list(v: Any) -> str | None:
     return None if isinstance(v, list) and all(finite(x) is None for x in v) else "a list of finite numbers"
 
@@ -136,7 +142,7 @@ class DribbleConfig:
     chunk: int = field(100, check=positive_int)  # episodes per compiled call; progress is reported between chunks
     label: Optional[str] = None  # method name in tables and figures; null derives it ("DL zeros", "NASh optimistic")
     profile_name: str = "original"
-    experiment_name: str = "default"
+    experiment_name: str = field("default", check=plain_name)  # names the sweep's folder: outputs/multirun/NAME/
     # trained runs, reused by later jobs and commands (null: off)
     store: Optional[str] = "${hydra:runtime.cwd}/outputs/store"
     resume: bool = True  # skip jobs (and stored runs) that are complete

@@ -47,6 +47,15 @@ def test_a_config_under_config_dir_cannot_call_code_unless_trusted(tmp_path):
     assert made.is_dir()
 
 
+@pytest.mark.slow
+def test_an_experiment_name_that_leaves_outputs_is_refused_before_any_folder_is_made(tmp_path):
+    proc = dribble(tmp_path, "-m", "experiment_name=../../escaped", "learner.episodes=3", "runs=1", "store=null")
+    assert proc.returncode == 1
+    assert proc.stderr.strip().splitlines()[-1].startswith(
+        "dribble: error: experiment_name='../../escaped': expected a plain name")
+    assert not (tmp_path / "escaped").exists() and not (tmp_path / "outputs").exists()
+
+
 def composed(**hydra) -> OmegaConf:
     return OmegaConf.create({"hydra": hydra})
 
