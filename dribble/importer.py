@@ -97,7 +97,7 @@ def variable(data: dict[str, Any], path: Path, name: str) -> tuple[np.ndarray, d
             raise MatImportError(f"{path}: no variable {name!r} ({holds})")
         parent, node = node, node[part]
     table = np.asarray(node)
-    if table.dtype.kind not in "fiub":
+    if table.dtype.kind not in "fiu":  # numbers: not text, complex, a struct or a logical (bool) table
         raise MatImportError(f"{path}: variable {name!r} is not a numeric table (MATLAB class {table.dtype}); "
                              f"expected a {N_STATES} x {N_ACTIONS} double matrix")
     if table.shape != (N_STATES, N_ACTIONS):
@@ -267,6 +267,13 @@ def load_evaluate_policy(cfg, learner) -> tuple[dict[str, np.ndarray], dict]:
             raise ConfigError(key, value, f"tables laid out as this job's learner ({name!r}: {what} in the file, "
                                           f"this learner has shape {list(ours.shape)}; features and action grids "
                                           "must match)")
+        # refused now, not after the test episodes: the values must be real, finite numbers of the learner's kind
+        if got.dtype.kind not in "iuf" or (ours.dtype.kind == "f" and got.dtype.kind != "f"):
+            raise ConfigError(key, value, f"tables of real numbers ({name!r} is {got.dtype} in the file, this learner's "
+                                          f"is {ours.dtype})")
+        if got.dtype.kind == "f" and not np.isfinite(got).all():
+            raise ConfigError(key, value, f"finite tables ({name!r} holds {int((~np.isfinite(got)).sum())} NaN or "
+                                          "infinite values)")
     return arrays, meta
 
 

@@ -179,6 +179,26 @@ def test_evaluate_policy_is_checked_before_any_episode(tmp_path, compose_config)
         assert str(e.value).startswith("evaluate.policy=") and expected in str(e.value), str(e.value)
 
 
+@pytest.mark.parametrize("spoil, expected", [
+    (lambda w: np.where(np.arange(w.size).reshape(w.shape) == 5, np.nan, w), "finite tables ('W' holds 1 NaN"),
+    (lambda w: w.astype(complex) + 1j, "tables of real numbers ('W' is complex128 in the file"),
+    (lambda w: w > 0, "tables of real numbers ('W' is bool in the file"),
+])
+def test_an_evaluate_policy_with_unusable_values_is_refused_before_any_episode(tmp_path, compose_config, spoil,
+                                                                                 expected):
+    from dribble.results import load_policy, save_policy
+
+    mat = save_results(tmp_path / "results.mat", *tables())
+    policy = tmp_path / "p.npz"
+    assert importer.main([str(mat), "-o", str(policy)]) == 0
+    arrays, meta = load_policy(policy)
+    save_policy(tmp_path / "spoiled.npz", {**arrays, "W": spoil(arrays["W"])}, meta)
+    with pytest.raises(ConfigError) as e:
+        Job(compose_config(*QUICK, f"evaluate.policy={tmp_path / 'spoiled.npz'}"), tmp_path / "job")
+    assert str(e.value).startswith("evaluate.policy=") and expected in str(e.value), str(e.value)
+    assert not (tmp_path / "job").exists()  # refused before any episode or file
+
+
 def test_a_reimported_policy_is_another_job(tmp_path, compose_config):
     from dribble.job import job_key
 
@@ -188,3 +208,12 @@ def test_a_reimported_policy_is_another_job(tmp_path, compose_config):
     before = job_key(cfg)
     policy.write_bytes(b"second")  # the same path, other tables
     assert job_key(cfg) != before
+
+
+def test_dribble_import_refuses_a_table_that_is_not_real_numbers(tmp_path, capsys):
+    qx, qy, _ = tables()
+    mat = save_results(tmp_path / "results.mat", qx, qy, np.ones((637, 17)) * (1 + 1j))
+    assert importer.main([str(mat), "-o", str(tmp_path / "p.npz")]) != 0
+    err = capsys.readouterr().err
+    assert "'results.Qok_rot' is not a numeric table (MATLAB class complex128)" in err
+    assert not (tmp_path / "p.npz").exists()
