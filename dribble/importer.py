@@ -304,15 +304,23 @@ def main(argv: list[str] | None = None) -> int:
                              "results.Qok_x, or the file's only variable)")
     parser.add_argument("--method", default=None, help="the method of dribble/conf/method/ that learned the tables (e.g. "
                         "nash_optimistic), recorded as the policy's config (default: the learner's defaults)")
+    parser.add_argument("--force", action="store_true", help="replace OUT (and its .yaml) if it exists")
     parser.add_argument("--origin", default=None, help="where the file came from, recorded in the header (e.g. "
                         "dleottau/Thesis-DRL@58ce140:resultsFull_Learn_NASh-TD-RL-Qi5.mat)")
     args = parser.parse_args(argv)
     out = args.out or Path(args.mat.with_suffix(".npz").name)
     variables = [v.strip() for v in args.var.split(",")] if args.var else None
+    taken = [p for p in (out, out.with_suffix(".yaml")) if p.exists()]
+    if taken and not args.force:
+        print(f"dribble-import: error: {taken[0]} exists; choose another -o, or --force to replace it", file=sys.stderr)
+        return 1
     try:
         arrays, header = import_mat(args.mat, out, args.learner, variables, args.method, args.origin)
     except (MatImportError, ConfigError) as e:
         print(f"dribble-import: error: {e}", file=sys.stderr)
+        return 1
+    except OSError as e:  # the output folder is missing or not writable: one line, naming the file
+        print(f"dribble-import: error: cannot write {e.filename or out}: {e.strerror or e}", file=sys.stderr)
         return 1
     imp = header["imported"]
     print(f"read {', '.join(f'{a}={v}' for a, v in imp['variables'].items())} from {args.mat} "

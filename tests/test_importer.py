@@ -217,3 +217,25 @@ def test_dribble_import_refuses_a_table_that_is_not_real_numbers(tmp_path, capsy
     err = capsys.readouterr().err
     assert "'results.Qok_rot' is not a numeric table (MATLAB class complex128)" in err
     assert not (tmp_path / "p.npz").exists()
+
+
+def test_dribble_import_never_replaces_a_policy_file_unless_forced(tmp_path, capsys):
+    mat = save_results(tmp_path / "results.mat", *tables())
+    out = tmp_path / "p.npz"
+    assert importer.main([str(mat), "-o", str(out)]) == 0
+    before = out.read_bytes()
+    other = save_results(tmp_path / "other.mat", *tables(seed=1))
+    capsys.readouterr()
+    assert importer.main([str(other), "-o", str(out)]) == 1
+    assert capsys.readouterr().err.strip() == (f"dribble-import: error: {out} exists; choose another -o, or --force "
+                                               "to replace it")
+    assert out.read_bytes() == before
+    assert importer.main([str(other), "-o", str(out), "--force"]) == 0 and out.read_bytes() != before
+
+
+def test_dribble_import_into_a_folder_it_cannot_write_is_one_line(tmp_path, capsys):
+    mat = save_results(tmp_path / "results.mat", *tables())
+    (tmp_path / "a_file").write_text("")  # a folder that cannot be made (root may write anywhere else)
+    assert importer.main([str(mat), "-o", str(tmp_path / "a_file" / "p.npz")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("dribble-import: error: cannot write ")
