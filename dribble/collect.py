@@ -253,6 +253,11 @@ class CollectCallback(Callback):
         except LockedError as e:  # SystemExit passes Hydra's callback guard: nothing of this sweep runs
             print(f"dribble: error: {e}", file=sys.stderr)
             raise SystemExit(1) from None
+        except OSError as e:  # a folder it cannot make or lock: no sweep runs unlocked
+            print(f"dribble: error: hydra.sweep.dir={str(config.hydra.sweep.dir)!r}: expected a folder this process can "
+                  f"create and lock ({e.strerror or type(e).__name__}: {e.filename or config.hydra.sweep.dir})",
+                  file=sys.stderr)
+            raise SystemExit(1) from None
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         from .locks import release

@@ -409,6 +409,18 @@ def test_a_full_disk_during_collection_fails_the_command_naming_the_file(tmp_pat
     assert not (sweep / name).exists() and not list(sweep.glob(f".{name}.*"))  # no truncated file
 
 
+@pytest.mark.slow
+def test_a_sweep_folder_that_cannot_be_locked_stops_the_sweep_in_one_line(tmp_path):
+    (tmp_path / "a_file").write_text("")  # no folder can be made under a file (root may write anywhere else)
+    sweep = tmp_path / "a_file" / "sweep"
+    out = dribble(["-m", "learner.episodes=3", "runs=1", "store=null", f"hydra.sweep.dir={sweep}"], tmp_path, ok=False)
+    assert out.returncode == 1
+    last = out.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"dribble: error: hydra.sweep.dir='{sweep}': expected a folder this process can create "
+                           "and lock"), out.stderr[-2000:]
+    assert "job 0" not in out.stdout + out.stderr  # no job ran unlocked
+
+
 # -- 8. values that could only fail late fail first --------------------------------------------------------------------
 
 @pytest.mark.parametrize("overrides, key", [
