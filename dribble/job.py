@@ -145,10 +145,10 @@ def check_top_level(cfg: DictConfig) -> None:
                               f"an interpolation that resolves ({summarize(e)})") from e
 
     check_declared(DribbleConfig, value)
-    if value("evaluate.enabled"):  # the one check across fields: the window lies within the test episodes
-        expected = EvaluateConfig.check_window(value("evaluate.window"), value("evaluate.episodes"))
-        if expected is not None:
-            raise ConfigError("evaluate.window", value("evaluate.window"), expected)
+    # the one check across fields, enabled or not: the window lies within the test episodes
+    expected = EvaluateConfig.check_window(value("evaluate.window"), value("evaluate.episodes"))
+    if expected is not None:
+        raise ConfigError("evaluate.window", value("evaluate.window"), expected)
 
 
 def physical_memory() -> int:

@@ -46,23 +46,24 @@ def _test_simulator(v: Any) -> str | None:
 
 @dataclass
 class EvaluateConfig:
-    """The paper's test protocol (MODEL.md, Measures) for the trained runs of a job. Its fields are
-    checked when it is ``enabled`` (``when="enabled"``), except ``table2_row``, which the report reads."""
+    """The paper's test protocol (MODEL.md, Measures) for the trained runs of a job. Every field is
+    checked whether or not the protocol is ``enabled``: a wrong value fails now, not in the job that
+    turns it on."""
 
     enabled: bool = False
     # which trained runs are tested: all (each run right after it trains, on its own test streams, so that
     # the report can show the spread of the paper's best-of-5 procedure) or best (only the best run by the
     # paper's rule, the final-window reward sum: the one Table 2 row). A job that trains nothing (a source,
     # evaluate.policy) tests once, as run 0, either way.
-    runs: str = field("all", check=one_of(*TEST_RUNS), when="enabled")
-    episodes: int = field(100, check=positive_int, when="enabled")
-    noise: float = field(0.15, check=nonneg, when="enabled")
-    beta_kappa: float = field(23.965858, check=nonneg, when="enabled")  # beta decays with E = 8 over the test episodes
+    runs: str = field("all", check=one_of(*TEST_RUNS))
+    episodes: int = field(100, check=positive_int)
+    noise: float = field(0.15, check=nonneg)
+    beta_kappa: float = field(23.965858, check=nonneg)  # beta decays with E = 8 over the test episodes
     beta_offset: int = 1
     # Table 2: mean and SD over these test episodes (1 <= first <= last <= episodes: check_window)
-    window: List[int] = field(check=length(2, positive_int), when="enabled", factory=lambda: [70, 100])
+    window: List[int] = field(check=length(2, positive_int), factory=lambda: [70, 100])
     # test on another registered simulator (the job's shared task values), e.g. physics: policies learned on kinematic
-    simulator: Optional[str] = field(None, check=_test_simulator, when="enabled")
+    simulator: Optional[str] = field(None, check=_test_simulator)
     # How this method's row of the per-row Table 2 is computed, as the authors made it: test (the test
     # protocol above) or learning (the best run's mean over its final training window, each SD the
     # mean over runs of each run's SD there: the committed file of Table 2's CoSh row); table2.md shows both.

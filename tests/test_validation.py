@@ -201,11 +201,15 @@ def test_compose_errors_read_as_one_line(compose_config, override, message):
     assert "\n" not in line
 
 
-def test_the_test_protocols_values_are_checked_only_when_it_runs(compose_config):
-    # evaluate's fields declare when="enabled": a job that runs no test protocol does not read them
-    check_top_level(compose_config(*QUICK, "evaluate.noise=-1", "evaluate.episodes=10"))
+def test_the_test_protocols_values_are_checked_whether_or_not_it_runs(compose_config):
+    # a wrong evaluate.* value fails in the job that sets it, not later in one that turns the protocol on
+    with pytest.raises(ConfigError, match=r"^evaluate.noise=-1.0: expected a finite number >= 0"):
+        check_top_level(compose_config(*QUICK, "evaluate.noise=-1"))
+    with pytest.raises(ConfigError, match=r"^evaluate.window=\[70, 100\]: expected \[first, last\] with"):
+        check_top_level(compose_config(*QUICK, "evaluate.episodes=10"))
     with pytest.raises(ConfigError, match=r"^evaluate.episodes=0: expected an integer > 0"):
         check_top_level(compose_config(*QUICK, "evaluate.enabled=true", "evaluate.episodes=0"))
+    check_top_level(compose_config(*QUICK, "evaluate.episodes=10", "evaluate.window=[5,10]"))
 
 
 def test_the_reports_defaults_are_the_configs(compose_config):
