@@ -358,9 +358,9 @@ class Job:
         if cached is not None:
             return cached
         if self.store is not None and cfg.resume:
-            log.info("%s run %d/%d: training (the store has no run of this config and code, key %s)", self.method,
-                     run + 1, cfg.runs, key)
-        progress = Progress(f"{self.method} run {run + 1}/{cfg.runs}", p.learner.cfg.episodes)
+            log.info("%s run %d: training (the store has no run of this config and code, key %s)", self.method,
+                     run, key)
+        progress = Progress(f"{self.method} run {run} ({run_span(cfg.runs)})", p.learner.cfg.episodes)
         t0 = time.perf_counter()
         stats = train(p, self.fast, cfg.seed, run, cfg.chunk, progress=progress)
         seconds = time.perf_counter() - t0
@@ -422,7 +422,7 @@ class Job:
         target = self.dir / "policies" / f"run_{run}.npz"
         atomic_write_bytes(target, path.read_bytes())
         atomic_write_text(target.with_suffix(".yaml"), self.config_yaml)
-        log.info("%s run %d/%d: reusing the stored run %s", self.method, run + 1, self.cfg.runs, path)
+        log.info("%s run %d (%s): reusing the stored run %s", self.method, run, run_span(self.cfg.runs), path)
         return arrays["train_stats"]
 
     # -- the test protocol -----------------------------------------------------------------
@@ -453,7 +453,7 @@ class Job:
             if id(sim) not in self._test_engines:  # (the simulator is kept with it, so its id stays its own)
                 self._test_engines[id(sim)] = (sim, choose_engine(p, self.cfg.engine))
             fast = self._test_engines[id(sim)][1]
-        progress = Progress(f"{self.method} test of run {run + 1} on {sim.plugin_name}", ev.episodes)
+        progress = Progress(f"{self.method} test of run {run} on {sim.plugin_name}", ev.episodes)
         return run_test_protocol(p, fast, self.cfg.seed, run, policy, ev.episodes, ev.noise, ev.beta_kappa,
                              ev.beta_offset, self.cfg.chunk, progress)
 
@@ -540,6 +540,11 @@ class Job:
 
 LEARNING_COLUMNS = ["run", "episode", "t_dp", "pct_t_fs", "termination"]  # what learning_summary reads
 CURVE_COLUMNS = ["method", "run", "phase", "episode", "t_dp", "pct_t_fs"]  # what the job's learning curve reads
+
+
+def run_span(runs: int) -> str:
+    """"runs 0..4": runs are numbered from 0 everywhere (logs, files ``run_R``, the ``run`` column, ``best_run``)."""
+    return f"runs 0..{runs - 1}"
 
 
 def test_result(episodes: pd.DataFrame, run: int, window) -> dict | None:
