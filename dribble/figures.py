@@ -50,7 +50,6 @@ AXIS_LABELS = {
     "fitness": "global fitness F\n(lower is better)",
 }
 BANDS = ("sd_bars", "ci", "sd")
-SMOOTHERS = ("rloess", "moving")
 FIGURE_RESAMPLES = 500  # bootstrap resamples of the runs per band (enough for a drawn band; keeps figures fast)
 BAR_GROUPS = 10  # the authors' K: error bars at the K - 1 points k * floor(E / K), k = 1..K-1
 # The band is cut at what a measure can take.
@@ -74,6 +73,8 @@ class Look:
     def __post_init__(self):
         if self.band not in BANDS:
             raise ValueError(f"band={self.band!r}: expected one of {BANDS}")
+        from .smoothing import SMOOTHERS
+
         if self.smoother not in SMOOTHERS:
             raise ValueError(f"smoother={self.smoother!r}: expected one of {SMOOTHERS}")
 
