@@ -61,7 +61,6 @@ def reward_score(train: pd.DataFrame, start: float = FINAL_WINDOW_START) -> floa
 
 
 # -- the global fitness and its time to threshold, as the authors computed them (MODEL.md) ---------
-T_MAX_RULES = ("compared",)         # fitness.t_max: a rule, or a number of seconds
 CROSSINGS = ("after_peak", "first")  # fitness.crossing
 
 
@@ -85,13 +84,17 @@ def crossings(f, threshold: float, crossing: str = "after_peak") -> np.ndarray:
     """The episode (1-based) at which each row of ``f`` (F curves, one value per episode) reaches
     ``threshold`` from above, F being a quantity to minimise: ``after_peak``, the first episode at or
     after the curve's highest F (its first maximum) with F <= threshold, as the authors timed
-    Figure 5; ``first``, the first episode with F <= threshold. +inf where the curve never does."""
+    Figure 5; ``first``, the first episode with F <= threshold. +inf where the curve never does.
+    An episode without a value (NaN: a moving average's first, incomplete windows) is neither the
+    peak nor a crossing."""
     if crossing not in CROSSINGS:
         raise ValueError(f"crossing={crossing!r}: expected one of {', '.join(CROSSINGS)}")
     f = np.atleast_2d(np.asarray(f, dtype=float))
-    hit = f <= threshold
+    valid = ~np.isnan(f)
+    hit = valid & (f <= threshold)
     if crossing == "after_peak":
-        hit &= np.arange(f.shape[1])[None, :] >= np.argmax(f, axis=1)[:, None]
+        peak = np.argmax(np.where(valid, f, -np.inf), axis=1)
+        hit &= np.arange(f.shape[1])[None, :] >= peak[:, None]
     return np.where(hit.any(axis=1), hit.argmax(axis=1) + 1.0, np.inf)
 
 

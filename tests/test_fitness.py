@@ -66,3 +66,13 @@ def test_crossings_of_many_curves_at_once():
     f = np.array([[0.1, 0.5, 0.3, 0.1], [0.6, 0.5, 0.4, 0.3], [0.0, 0.0, 0.0, 0.0]])
     assert list(th.crossings(f, 0.2)) == [4.0, np.inf, 1.0]  # a flat curve peaks at its first episode
     assert list(th.crossings(f, 0.2, "first")) == [1.0, np.inf, 1.0]
+
+
+def test_episodes_without_a_value_neither_peak_nor_cross():
+    # a moving average's first, incomplete windows are NaN: not a crossing at episode 1, not the peak
+    f = np.array([[np.nan, np.nan, 0.5, 0.3, 0.1]])
+    assert list(th.crossings(f, 0.2, "first")) == [5.0]
+    assert list(th.crossings(f, 0.2, "after_peak")) == [5.0]
+    from dribble.report import Fitness  # as the report reads a moving-average curve
+
+    assert Fitness(100.0, {"m": f[0]}).crossing("m", 0.2, "first") == 5

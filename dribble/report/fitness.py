@@ -49,12 +49,12 @@ class Fitness:
 
     def crossing(self, label: str, threshold: float, rule: str) -> int | None:
         """The episode the mean curve of ``label`` reaches ``threshold`` (None: never)."""
-        at = th.crossings(np.nan_to_num(self.mean[label], nan=-np.inf), threshold, rule)[0]
+        at = th.crossings(self.mean[label], threshold, rule)[0]
         return int(at) if np.isfinite(at) else None
 
     def run_crossings(self, label: str, threshold: float, rule: str) -> np.ndarray:
         """Each run's episode reaching ``threshold`` (+inf: never)."""
-        return th.crossings(np.nan_to_num(self.runs[label], nan=-np.inf), threshold, rule)
+        return th.crossings(self.runs[label], threshold, rule)
 
 
 def fitness(configs: list[Configuration], settings: Settings, per_run: bool = True,
@@ -97,6 +97,3 @@ def resampled(configs: list[Configuration], settings: Settings, resamples: int =
     return {k: th.fitness(t[k], pct[k], t_max) for k in t}
 
 
-def resampled_crossings(f: np.ndarray, threshold: float, rule: str) -> np.ndarray:
-    """Each resample's time to threshold (+inf: never)."""
-    return th.crossings(np.nan_to_num(f, nan=-np.inf), threshold, rule)

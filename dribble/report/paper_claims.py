@@ -11,7 +11,7 @@ from .. import reference
 from .. import stats as st
 from .. import thresholds as th
 from .configuration import FAMILY_ORDER, PAPER_BEST, Q_ORDER, SOURCE_ORDER, Configuration, best_of, find, learned
-from .fitness import RESAMPLES, Fitness, resampled, resampled_crossings
+from .fitness import RESAMPLES, Fitness, resampled
 from .formatting import episodes_text, interval, number, p_value
 from .settings import Settings
 from .tables import (BEST_OF, MEASURES, best_of_k, central, paper_index, percentile_of, run_level, run_values,
@@ -377,7 +377,7 @@ def _threshold_claims(picks: dict[str, Configuration | None], fit: Fitness | Non
     out = []
     for t in dict.fromkeys((p_t, *settings.thresholds)):
         at = {f: fit.crossing(labels[f], t, rule) for f in FAMILY_ORDER}
-        times = {f: resampled_crossings(boot[labels[f]], t, rule) for f in FAMILY_ORDER}
+        times = {f: th.crossings(boot[labels[f]], t, rule) for f in FAMILY_ORDER}  # each resample's (+inf: never)
         ours = (f"mean curves reach F = {t:g} at " + ", ".join(f"{labels[f]} {episodes_text(at[f])}" for f in FAMILY_ORDER)
                 + f" ({_rules_text(settings, fit.t_max)})")
         suffix = "" if t == p_t else f"_{t:g}"
