@@ -7,7 +7,7 @@
     dribble --help                            # every config group and value
 
 A sweep is resumable: the same command with the same ``hydra.sweep.dir`` skips the jobs whose
-results are complete and redoes the others (``dribble.job.completed``).
+results are complete and redoes the others (``dribble.job_folder.completed``).
 """
 from __future__ import annotations
 
@@ -28,9 +28,9 @@ from omegaconf import DictConfig, OmegaConf
 
 from . import registry
 from .config import ConfigError, error_line, summarize
+from .schema import CONF_DIR
 
 log = logging.getLogger("dribble")
-CONF_DIR = Path(__file__).resolve().parent / "conf"  # shipped in the package (and in its wheel)
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 BASIC_SWEEPER = "hydra._internal.core_plugins.basic_sweeper.BasicSweeper"
 
@@ -107,7 +107,8 @@ def _release_memory() -> None:
 
 
 def _locked_task(cfg: DictConfig, job_dir: Path, job_num, multirun: bool, overrides) -> dict:
-    from .job import Job, check_complete
+    from .job import Job
+    from .job_folder import check_complete
     from .results import write_json
 
     try:

@@ -45,7 +45,7 @@ def compose(overrides: list[str]):
     from hydra import initialize_config_dir
 
     from . import registry
-    from .app import CONF_DIR
+    from .schema import CONF_DIR
     from .schema import store_schema
 
     registry.load_plugins()

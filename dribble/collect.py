@@ -16,8 +16,11 @@ import pandas as pd
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
+from . import columns
 from .config import flatten
+from .identity import PLUGIN_KINDS
 from .results import ResultFileError, atomic_write_text, file_digest, load_table, read_json, save_table, table_meta
+from .store import NOT_IN_JOB_KEY
 
 log = logging.getLogger("dribble")
 LAST_SWEEP: dict[str, Any] = {}
@@ -68,9 +71,10 @@ def _check_rows(d: Path, record: dict, df: pd.DataFrame) -> str | None:
 
 
 # What a sweep's jobs may differ in without it being a swept value of their results: how a job runs
-# (job.NOT_IN_JOB_KEY), Hydra's own keys, and what other columns already say (plugin names, label).
-NOT_SWEPT = ("hydra", "engine", "chunk", "store", "resume", "figures", "label", "experiment_name", "profile_name",
-             "simulator.name", "learner.name", "q_init.name", "transfer.name", "source.name")
+# and what else it writes (store.NOT_IN_JOB_KEY), Hydra's own keys, and what other columns already say
+# (plugin names, label, experiment, profile).
+NOT_SWEPT = ("hydra", *NOT_IN_JOB_KEY, "label", "experiment_name", "profile_name",
+             *(f"{kind}.name" for kind in PLUGIN_KINDS))
 
 
 def swept_values(configs: dict[int, dict]) -> dict[str, dict[int, Any]]:
@@ -136,8 +140,9 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
                 record = read_json(record_path)
                 if not isinstance(record, dict):
                     raise ValueError(f"expected a JSON object, found {type(record).__name__}")
+                family = (record.get("method_identity") or {}).get("family", "")
                 row.update(status=record.get("status", "?"), error=record.get("error", ""),
-                           method=record.get("method", ""), seconds=record.get("seconds"))
+                           method=record.get("method", ""), family=family, seconds=record.get("seconds"))
                 if record.get("objective") is not None:
                     row["objective"] = record["objective"]
             except (OSError, ValueError) as e:
@@ -165,6 +170,7 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
             if k not in df.columns:
                 df[k] = values.get(job)
     jobs_df = pd.DataFrame(jobs)
+    columns.check(jobs_df.columns, "jobs")
     if len(jobs_df):
         atomic_write_text(sweep_dir / "jobs.csv", jobs_df.to_csv(index=False))
     failed = [f"{r['job']}: {r['status']}: {r['error']}" for r in jobs if r["status"] != "ok"]
@@ -179,13 +185,15 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
     if tables:
         episodes = concat_categories(tables)
         tables.clear()  # the rows are held once from here on
-        for c in ("termination",):
+        for c in columns.CATEGORIES:  # a closed set in a job's table, text in the sweep's
             episodes[c] = episodes[c].astype(str)
+        columns.check(episodes.columns, "sweep")
         save_table(sweep_dir / "episodes.parquet", episodes, {"collected": True}, csv=True)
         summary["rows"] = len(episodes)
         from .report import report
 
-        report(episodes, sweep_dir, figures=figures)  # Table 2 and the summary even without figures
+        families = {r["job"]: r["family"] for r in jobs if r["status"] == "ok" and r.get("family")}
+        report(episodes, sweep_dir, figures=figures, families=families)  # Table 2 and the summary even without figures
     if "objective" in jobs_df:
         write_study(sweep_dir, jobs_df, list(swept), episodes if summary.get("rows") else None)
     log.info("collected %s: %d jobs ok, %d failed or unfinished", sweep_dir, summary["ok"], len(failed))

@@ -12,7 +12,7 @@ observation gives our state index) and each action through its speed (our action
 same speed), so the mapping holds whatever order our features use. The policy file is the
 format of a trained run's ``policies/run_R.npz``; its header records the source file, its
 sha256, the variables read, the mapping and the config of the learner it fits. A job tests it
-with ``evaluate.enabled=true evaluate.policy=PATH`` (:func:`load_evaluate_policy`).
+with ``evaluate.enabled=true evaluate.policy=PATH`` (:func:`dribble.results.load_evaluate_policy`).
 
 scipy (``pip install 'dribble-rl[import]'``) reads the ``.mat`` files; it is imported only here.
 """
@@ -27,7 +27,6 @@ from typing import Any
 import numpy as np
 
 from .config import ConfigError
-from .results import ResultFileError, load_policy
 
 AGENTS = ("vx", "vy", "vtheta")
 # The original profile's grids, as the MATLAB code builds them (MODEL.md, Two profiles).
@@ -130,8 +129,7 @@ def compose(learner: str | None, method: str | None):
     from hydra import compose as hydra_compose, initialize_config_dir
 
     from . import registry
-    from .app import CONF_DIR
-    from .schema import store_schema
+    from .schema import CONF_DIR, store_schema
 
     registry.load_plugins()
     store_schema()
@@ -183,7 +181,7 @@ def import_mat(path: Path, out: Path, learner: str | None = None, variables: lis
     """
     from omegaconf import OmegaConf
 
-    from .job import method_label, plugin_container
+    from .identity import method_label, plugin_container
     from .results import save_policy
     from .runner import build
 
@@ -236,45 +234,6 @@ def greedy_summary(arrays: dict, learner: str) -> str:
         speeds = ACTION_GRIDS[AGENTS[i]][W[i, rows, :N_ACTIONS].argmax(axis=1)]
         lines.append(f"  {AGENTS[i]:6s} greedy at gamma = phi = 0, rho 0..600: " + " ".join(f"{v:g}" for v in speeds))
     return "\n".join(lines)
-
-
-# -- testing a policy file in a job ---------------------------------------------------------------
-
-def load_evaluate_policy(cfg, learner) -> tuple[dict[str, np.ndarray], dict]:
-    """The arrays and header of ``evaluate.policy``, refused (one :class:`ConfigError` line) unless
-    it is a dribble policy of this job's learner with the same layout (features, action grids)."""
-    key, value = "evaluate.policy", cfg.evaluate.policy
-    if not cfg.evaluate.enabled:
-        raise ConfigError(key, value, "null unless evaluate.enabled=true (the test protocol is what it is for)")
-    if not learner.trains():
-        raise ConfigError(key, value, f"null with learner {learner.plugin_name}, which has no tables to load")
-    if not Path(value).is_file():
-        raise ConfigError(key, value, "a policy file (policies/run_R.npz of a job, or one written by "
-                                      "dribble-import); there is no such file")
-    try:
-        arrays, meta = load_policy(Path(value))
-    except (OSError, ResultFileError) as e:
-        raise ConfigError(key, value, f"a readable dribble policy file ({e})") from None
-    theirs = (meta.get("config") or {}).get("learner", {}).get("name") if isinstance(meta.get("config"), dict) else None
-    if theirs != learner.plugin_name:
-        raise ConfigError(key, value, f"a policy of this job's learner {learner.plugin_name} "
-                                      f"(the file's is {theirs!r}; set learner= or method= to match)")
-    for name, ours in learner.policy().items():
-        ours = np.asarray(ours)
-        got = arrays.get(name)
-        if got is None or got.shape != ours.shape or (name != "W" and not np.array_equal(got, ours)):
-            what = "missing" if got is None else f"shape {list(got.shape)}" if got.shape != ours.shape else "other values"
-            raise ConfigError(key, value, f"tables laid out as this job's learner ({name!r}: {what} in the file, "
-                                          f"this learner has shape {list(ours.shape)}; features and action grids "
-                                          "must match)")
-        # refused now, not after the test episodes: the values must be real, finite numbers of the learner's kind
-        if got.dtype.kind not in "iuf" or (ours.dtype.kind == "f" and got.dtype.kind != "f"):
-            raise ConfigError(key, value, f"tables of real numbers ({name!r} is {got.dtype} in the file, this learner's "
-                                          f"is {ours.dtype})")
-        if got.dtype.kind == "f" and not np.isfinite(got).all():
-            raise ConfigError(key, value, f"finite tables ({name!r} holds {int((~np.isfinite(got)).sum())} NaN or "
-                                          "infinite values)")
-    return arrays, meta
 
 
 # -- the command ----------------------------------------------------------------------------------

@@ -57,11 +57,9 @@ class Simulator(Plugin, ABC):
 
     @property
     @abstractmethod
-    def noise(self) -> float: ...
-
-    @noise.setter
-    @abstractmethod
-    def noise(self, value: float) -> None: ...
+    def noise(self) -> float:
+        """NOISE, from the simulator's config: a simulator at another NOISE (the test protocol's) is
+        built from its config with that value, never changed once built."""
 
     @abstractmethod
     def reset(self, *, seed: Any = None) -> tuple[np.ndarray, dict]: ...

@@ -31,10 +31,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from . import columns
 from .config import ConfigError, flatten
 from .locks import waiting
 
-MEASURES = ("t_dp", "pct_t_fs", "reward_x", "reward_y", "reward_theta", "fitness")
+MEASURES = tuple(c.name for c in columns.MEASURE_COLUMNS.values()  # every float measure of an episode
+                 if c.dtype == "float64")
 LOGGERS = ("csv", "tensorboard", "mlflow")
 
 
@@ -386,3 +388,23 @@ def make_logger(cfg, job_dir: Path, sweep_dir: Path | None) -> Logger:
     if name == "tensorboard":
         return TensorBoardLogger(plain, job_dir, node.get("dir"))
     return MLflowLogger(plain, job_dir, node.get("dir"), sweep_dir)
+
+
+class TimedLogger:
+    """A job's logger, and the seconds the job spent in it (``job.json``'s ``logger_seconds``: what
+    tracking cost), its making included."""
+
+    def __init__(self, cfg, job_dir: Path, sweep_dir: Path | None):
+        t0 = time.perf_counter()
+        self.logger = make_logger(cfg, job_dir, sweep_dir)
+        self.seconds = time.perf_counter() - t0
+
+    def log_run(self, table: pd.DataFrame, schedule: dict[str, np.ndarray] | None = None) -> None:
+        t0 = time.perf_counter()
+        self.logger.log_run(table, schedule)
+        self.seconds += time.perf_counter() - t0
+
+    def finish(self, record: dict, files: list[Path]) -> None:
+        t0 = time.perf_counter()
+        self.logger.finish(record, files)
+        self.seconds += time.perf_counter() - t0

@@ -49,10 +49,25 @@ def final_window(episodes: int, start: float = FINAL_WINDOW_START) -> tuple[int,
     return math.ceil(start * episodes), int(episodes)
 
 
+# -- the paper's best-run rule: a run's score, and the pick among scores (a job's, the report's) ------
 def best_run_score(train: pd.DataFrame, episodes: int, window_start: float = FINAL_WINDOW_START) -> float:
     """Sum of the three agents' mean rewards over the final window (the paper's best-run rule)."""
     late = train[train["episode"] >= final_window(episodes, window_start)[0]]
     return float(late[["reward_x", "reward_y", "reward_theta"]].mean().sum())
+
+
+def group_best(scores: np.ndarray, groups: np.ndarray) -> np.ndarray:
+    """The position of the best run of each group (a row of positions into ``scores``, ascending) by the
+    paper's rule: the highest score, the first (lowest run) of equal ones, as ``max()`` picks."""
+    groups = np.atleast_2d(np.asarray(groups, dtype=np.int64))
+    return groups[np.arange(len(groups)), np.argmax(np.asarray(scores, dtype=float)[groups], axis=1)]
+
+
+def best_run(scores: dict[int, float] | pd.Series) -> int:
+    """The best run of ``scores`` (by run) by :func:`group_best`: the rule a job picks the run it tests
+    by, and the report its Table 2 rows."""
+    runs = sorted(int(r) for r in scores.keys())
+    return runs[int(group_best(np.array([scores[r] for r in runs], dtype=float), np.arange(len(runs)))[0])]
 
 
 def learning_summary(train: pd.DataFrame, episodes: int, early_fraction: float = 0.05,

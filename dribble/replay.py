@@ -5,7 +5,7 @@
     python -m dribble.replay run_0.npz --frames 60 --no-animation
 
 The policy file holds the learned arrays and, in its metadata, the five plugin configs of the job
-that trained it (``dribble.job.Job.train_run``); the plugins are rebuilt from those (so a policy of
+that trained it (``dribble.training.Training.run``); the plugins are rebuilt from those (so a policy of
 an installed external plugin replays too), the tables loaded, and one episode run greedily
 (eps = 0, no learning; beta = ``--beta``, 0 by default, so the learned policy acts alone). The
 world and agent streams come from ``SeedSequence(seed)``: the same seed replays the same episode.
@@ -77,22 +77,25 @@ class Trajectory:
         return 100.0 * float(np.mean(self.fault)) if self.steps else 0.0
 
 
-def rebuild(meta: dict[str, Any]) -> Plugins:
-    """The job's five plugins from the configs stored in a policy's metadata (checked as a job's)."""
+def rebuild(meta: dict[str, Any], noise: float | None = None) -> Plugins:
+    """The job's five plugins from the configs stored in a policy's metadata (checked as a job's); with
+    ``noise``, the simulator at that NOISE (NOISE is config: a built simulator is never changed)."""
     configs = meta.get("config")
     if not isinstance(configs, dict):
         raise ResultFileError("the policy's metadata has no plugin configs ('config')")
     built = {}
     for kind in ("simulator", "q_init", "transfer", "source"):
-        entry, cfg = plugin_config(kind, configs.get(kind))
+        node = configs.get(kind)
+        if kind == "simulator" and noise is not None and isinstance(node, dict):
+            node = {**node, "noise": noise}
+        entry, cfg = plugin_config(kind, node)
         built[kind] = entry.cls(cfg)
     entry, cfg = plugin_config("learner", configs.get("learner"))
     learner = entry.cls(cfg, q_init=built["q_init"], transfer=built["transfer"], source=built["source"])
     return Plugins(built["simulator"], learner, built["q_init"], built["transfer"], built["source"])
 
 
-def run_episode(plugins: Plugins, arrays: dict[str, np.ndarray], seed: int = 0, noise: float | None = None,
-                beta: float = 0.0) -> Trajectory:
+def run_episode(plugins: Plugins, arrays: dict[str, np.ndarray], seed: int = 0, beta: float = 0.0) -> Trajectory:
     """One greedy episode of the loaded policy (no learning), recorded step by step."""
     sim, learner = plugins.simulator, plugins.learner
     layout = sim.state_layout() or {}
@@ -102,8 +105,6 @@ def run_episode(plugins: Plugins, arrays: dict[str, np.ndarray], seed: int = 0, 
     pose, where = [layout[k] for k in ("x", "y", "theta")], [layout[k] for k in ("ball_x", "ball_y")]
     world_seq, agent_seq = np.random.SeedSequence(seed).spawn(2)
     sim.np_random = np.random.default_rng(world_seq)
-    if noise is not None:
-        sim.noise = noise
     learner.begin_run(np.random.default_rng(agent_seq))
     learner.load_policy(arrays)
     robot, ball, observed, speeds, fault, ends = [], [], [], [], [], []
@@ -417,8 +418,8 @@ def replay(policy: Path, seed: int = 0, noise: float | None = None, beta: float 
     existing = [p for p in targets if p.exists() or p.is_symlink()]
     if existing and not force:
         raise ReplayExists(existing)
-    plugins = rebuild(meta)
-    traj = run_episode(plugins, arrays, seed=seed, noise=noise, beta=beta)
+    plugins = rebuild(meta, noise)
+    traj = run_episode(plugins, arrays, seed=seed, beta=beta)
     label = f"{meta.get('method', plugins.learner.plugin_name)}, run {int(meta.get('run', 0))}, " \
             f"episode seed {seed}, NOISE {plugins.simulator.noise:g}"  # 0-based, as run_R.npz and the tables
     staged = [_staging(p) for p in targets]  # written in full, then moved into place

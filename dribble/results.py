@@ -299,6 +299,47 @@ def load_table(path: Path) -> pd.DataFrame:
 
 # -- job records (json) ---------------------------------------------------------------------------
 
+# -- a policy file a job tests (evaluate.policy) ---------------------------------------------------
+
+def load_evaluate_policy(cfg, learner) -> tuple[dict[str, np.ndarray], dict]:
+    """The arrays and header of ``evaluate.policy``, refused (one :class:`ConfigError` line) unless
+    it is a dribble policy of this job's learner with the same layout (features, action grids)."""
+    from .config import ConfigError
+
+    key, value = "evaluate.policy", cfg.evaluate.policy
+    if not cfg.evaluate.enabled:
+        raise ConfigError(key, value, "null unless evaluate.enabled=true (the test protocol is what it is for)")
+    if not learner.trains():
+        raise ConfigError(key, value, f"null with learner {learner.plugin_name}, which has no tables to load")
+    if not Path(value).is_file():
+        raise ConfigError(key, value, "a policy file (policies/run_R.npz of a job, or one written by "
+                                      "dribble-import); there is no such file")
+    try:
+        arrays, meta = load_policy(Path(value))
+    except (OSError, ResultFileError) as e:
+        raise ConfigError(key, value, f"a readable dribble policy file ({e})") from None
+    theirs = (meta.get("config") or {}).get("learner", {}).get("name") if isinstance(meta.get("config"), dict) else None
+    if theirs != learner.plugin_name:
+        raise ConfigError(key, value, f"a policy of this job's learner {learner.plugin_name} "
+                                      f"(the file's is {theirs!r}; set learner= or method= to match)")
+    for name, ours in learner.policy().items():
+        ours = np.asarray(ours)
+        got = arrays.get(name)
+        if got is None or got.shape != ours.shape or (name != "W" and not np.array_equal(got, ours)):
+            what = "missing" if got is None else f"shape {list(got.shape)}" if got.shape != ours.shape else "other values"
+            raise ConfigError(key, value, f"tables laid out as this job's learner ({name!r}: {what} in the file, "
+                                          f"this learner has shape {list(ours.shape)}; features and action grids "
+                                          "must match)")
+        # refused now, not after the test episodes: the values must be real, finite numbers of the learner's kind
+        if got.dtype.kind not in "iuf" or (ours.dtype.kind == "f" and got.dtype.kind != "f"):
+            raise ConfigError(key, value, f"tables of real numbers ({name!r} is {got.dtype} in the file, this learner's "
+                                          f"is {ours.dtype})")
+        if got.dtype.kind == "f" and not np.isfinite(got).all():
+            raise ConfigError(key, value, f"finite tables ({name!r} holds {int((~np.isfinite(got)).sum())} NaN or "
+                                          "infinite values)")
+    return arrays, meta
+
+
 def write_json(path: Path, obj: Any) -> None:
     atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n")
 

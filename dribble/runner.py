@@ -7,6 +7,7 @@ path runs it compiled, in chunks of whole episodes. Both return the same raw sta
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import sys
 import time
@@ -88,6 +89,15 @@ def build(cfg: DictConfig) -> Plugins:
     entry, lcfg = plugin_config("learner", cfg.learner)
     learner = entry.cls(lcfg, q_init=built["q_init"], transfer=built["transfer"], source=built["source"])
     return Plugins(built["simulator"], learner, built["q_init"], built["transfer"], built["source"])
+
+
+def at_noise(plugins: Plugins, noise: float) -> Plugins:
+    """The plugins with their simulator built again from its config at ``noise`` (the test protocol's
+    NOISE): NOISE is config, a built simulator is never changed."""
+    sim = plugins.simulator
+    sim_cfg = dataclasses.replace(sim.cfg, noise=float(noise))
+    validate(sim_cfg, "simulator")
+    return dataclasses.replace(plugins, simulator=type(sim)(sim_cfg))
 
 
 def generic_episodes(sim: Simulator, learner: Learner, eps, beta, learn: bool, start: int = 0,
@@ -246,13 +256,12 @@ def train(plugins: Plugins, fast, seed: int, run: int, chunk: int, episodes: int
     return run_episodes(plugins, fast, eps, eps, True, streams.agents, chunk, progress)
 
 
-def run_test_protocol(plugins: Plugins, fast, seed: int, run: int, policy: dict | None, episodes: int, noise: float,
-                  beta_kappa: float, beta_offset: int, chunk: int, progress: Progress | None = None) -> np.ndarray:
+def run_test_protocol(plugins: Plugins, fast, seed: int, run: int, policy: dict | None, episodes: int,
+                      beta_kappa: float, beta_offset: int, chunk: int, progress: Progress | None = None) -> np.ndarray:
     """The paper's test protocol on run ``run``'s test streams: frozen greedy tables (eps = 0, no
-    updates) at ``noise``, beta still decaying over the test episodes."""
+    updates) on ``plugins.simulator`` (built at the test's NOISE), beta still decaying over the test episodes."""
     streams = run_streams(seed, run)
     plugins.simulator.np_random = streams.test_world
-    plugins.simulator.noise = noise
     plugins.learner.begin_run(streams.test_agents)
     if policy is not None:
         plugins.learner.load_policy(policy)

@@ -2,18 +2,20 @@
 
 Hydra composes ``conf/config.yaml`` onto :class:`DribbleConfig`, so typos and wrong types fail at
 composition; each field's ``check`` (``dribble.config.field``, as in the plugins' configs) is the
-domain :func:`dribble.job.check_top_level` holds the composed values to before a job starts. The
+domain :func:`dribble.job_checks.check_top_level` holds the composed values to before a job starts. The
 report's settings (``dribble.report.Settings``) take their defaults from here too.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, List, Optional
 
 from hydra.core.config_store import ConfigStore
 
 from .config import field, finite, length, nonneg, nonneg_int, one_of, positive, positive_int
 
+CONF_DIR = Path(__file__).resolve().parent / "conf"  # shipped in the package (and in its wheel)
 ENGINES = ("auto", "fast", "reference")
 TABLE2_ROWS = ("test", "learning")  # evaluate.table2_row: how a method's per-row Table 2 row is computed
 TEST_RUNS = ("all", "best")  # evaluate.runs: which trained runs the test protocol runs on

@@ -16,6 +16,7 @@ The job around the plugin under test is the default one (``learner=decentralized
 """
 from __future__ import annotations
 
+
 from typing import Any, ClassVar
 
 import numpy as np
@@ -23,7 +24,7 @@ from omegaconf import OmegaConf
 
 from .interfaces import TERMINATIONS
 from .protocol import BAD_AGENT, STEPS, TERM
-from .runner import Plugins, build, choose_engine, run_test_protocol, train
+from .runner import Plugins, at_noise, build, choose_engine, run_test_protocol, train
 
 
 def skip(reason: str) -> None:
@@ -53,11 +54,15 @@ class PluginTestSuite:
         out["simulator"].setdefault("noise", self.noise)
         return out
 
-    def build(self) -> Plugins:
+    def build(self, noise: float | None = None) -> Plugins:
+        """The job's plugins; with ``noise``, its simulator at that NOISE."""
         from . import registry
 
         registry.load_plugins()
-        return build(OmegaConf.create(self.job()))
+        job = self.job()
+        if noise is not None:
+            job["simulator"]["noise"] = noise
+        return build(OmegaConf.create(job))
 
     def run(self, engine: str, seed: int = 0, run: int = 0) -> dict[str, np.ndarray]:
         """One run trained on ``engine`` and its test protocol: the statistics and the learned tables."""
@@ -66,7 +71,9 @@ class PluginTestSuite:
         out = {"train": train(p, fast, seed, run, 100) if p.learner.trains() else np.zeros((0, 7))}
         policy = {k: np.array(v) for k, v in p.learner.policy().items()}
         out.update({f"policy.{k}": v for k, v in policy.items()})
-        out["test"] = run_test_protocol(p, fast, seed, run, policy, self.test_episodes, 0.15, 23.965858, 1, 100)
+        test = at_noise(p, 0.15)  # the test protocol's NOISE
+        out["test"] = run_test_protocol(test, choose_engine(test, engine), seed, run, policy, self.test_episodes,
+                                        23.965858, 1, 100)
         return out
 
     @staticmethod
@@ -137,10 +144,9 @@ class SimulatorTestSuite(PluginTestSuite):
                 return
         raise AssertionError(f"no episode end within {self.max_steps} steps")
 
-    def test_noise_is_settable(self):
-        sim = self.build().simulator
-        sim.noise = 0.15
-        assert sim.noise == 0.15
+    def test_noise_comes_from_the_config(self):
+        assert self.build(noise=0.15).simulator.noise == 0.15
+        assert self.build(noise=0.05).simulator.noise == 0.05
 
     def test_replays_find_the_state_they_draw(self):
         sim = self.build().simulator
@@ -168,8 +174,8 @@ class LearnerTestSuite(PluginTestSuite):
         """policy() -> load_policy() on a fresh learner: the test protocol gives the same numbers."""
         learned = self.run("reference")
         policy = {k.removeprefix("policy."): v for k, v in learned.items() if k.startswith("policy.")}
-        p = self.build()
-        stats = run_test_protocol(p, None, 0, 0, policy, self.test_episodes, 0.15, 23.965858, 1, 100)
+        p = self.build(noise=0.15)
+        stats = run_test_protocol(p, None, 0, 0, policy, self.test_episodes, 23.965858, 1, 100)
         assert np.array_equal(stats, learned["test"])
 
     def test_a_policy_of_another_shape_is_refused(self):

@@ -54,12 +54,6 @@ def difference_in_se(a: pd.DataFrame, b: pd.DataFrame, column: str, start: float
     return float(diff / se)
 
 
-def reward_score(train: pd.DataFrame, start: float = FINAL_WINDOW_START) -> float:
-    """Sum of the three agents' mean rewards over the final window (the paper's best-run rule),
-    averaged over runs: the criterion that ranks configurations of one method."""
-    return sum(final_value(train, c, start) for c in ("reward_x", "reward_y", "reward_theta"))
-
-
 # -- the global fitness and its time to threshold, as the authors computed them (MODEL.md) ---------
 CROSSINGS = ("after_peak", "first")  # fitness.crossing
 

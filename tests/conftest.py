@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 
-import dribble.app
+import dribble.schema
 from dribble import registry
 from dribble.schema import store_schema
 from dribble_plugins.simulators.kinematic import KinematicConfig, KinematicSimulator
@@ -18,7 +18,7 @@ def compose_config():
     store_schema()
 
     def _compose(*overrides: str, hydra: bool = False):
-        with initialize_config_dir(str(dribble.app.CONF_DIR), version_base="1.3"):
+        with initialize_config_dir(str(dribble.schema.CONF_DIR), version_base="1.3"):
             return compose("config", overrides=list(overrides), return_hydra_config=hydra)
 
     return _compose
@@ -29,8 +29,7 @@ def make_simulator():
     """``make_simulator(noise=0, **config)``: a kinematic simulator with a seeded stream."""
 
     def _make(noise: float = 0.0, seed: int = 0, **config) -> KinematicSimulator:
-        sim = KinematicSimulator(KinematicConfig(**config))
-        sim.noise = noise
+        sim = KinematicSimulator(KinematicConfig(noise=noise, **config))
         sim.np_random = np.random.default_rng(seed)
         return sim
 

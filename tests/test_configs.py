@@ -9,11 +9,11 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf, open_dict
 
-import dribble.app
-from dribble.job import check_top_level
+import dribble.schema
+from dribble.job_checks import check_top_level
 from dribble.runner import build
 
-CONF = dribble.app.CONF_DIR
+CONF = dribble.schema.CONF_DIR
 PLUGIN_KINDS = ("simulator", "learner", "q_init", "transfer", "source")
 
 

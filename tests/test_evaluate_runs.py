@@ -74,6 +74,6 @@ def test_the_job_record_and_log_give_the_best_runs_test_result(both, caplog):
     assert (t["run"], t["window"], t["episodes"]) == (record["best_run"], [5, 10], 6)
     assert t["t_dp"] == pytest.approx(best["t_dp"].mean()) and t["pct_t_fs_sd"] == pytest.approx(best["pct_t_fs"].std())
     assert rec_best["test"] == t  # the same policy and streams whichever runs were tested
-    from dribble.job import describe_test
+    from dribble.job_table import describe_test
 
     assert describe_test(t).startswith(f"test of run {t['run']}: t_DP {t['t_dp']:.2f} ± ")

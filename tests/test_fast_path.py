@@ -14,7 +14,7 @@ import pytest
 from dribble import registry
 from dribble.config import ConfigError, PluginConfig
 from dribble.interfaces import Transfer
-from dribble.runner import build, choose_engine, run_test_protocol, train
+from dribble.runner import at_noise, build, choose_engine, run_test_protocol, train
 
 TEST_EPISODES = 12
 
@@ -34,7 +34,8 @@ def run(cfg, engine: str, seed: int = 0, run_index: int = 0, chunk: int = 100) -
     assert (fast is None) == (engine == "reference")
     stats = train(p, fast, seed, run_index, chunk) if p.learner.trains() else np.zeros((0, 7))
     policy = {k: np.array(v) for k, v in p.learner.policy().items()}  # the tables the agents read
-    test = run_test_protocol(p, fast, seed, run_index, policy, TEST_EPISODES, 0.15, 23.965858, 1, chunk)
+    tp = at_noise(p, 0.15)  # the test protocol's simulator
+    test = run_test_protocol(tp, choose_engine(tp, engine), seed, run_index, policy, TEST_EPISODES, 23.965858, 1, chunk)
     return Outcome(stats, policy["W"], test, np.array(p.learner.policy()["W"]))
 
 

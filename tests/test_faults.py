@@ -2,7 +2,7 @@
 
 A job's ``job.json`` is written last and removed first when the job starts, so only a finished
 job reads as complete; re-running the same command into the same ``hydra.sweep.dir`` skips the
-complete jobs and redoes the others from a clean folder (dribble.job.completed, clear_results).
+complete jobs and redoes the others from a clean folder (dribble.job_folder.completed, clear_results).
 """
 from __future__ import annotations
 
@@ -16,7 +16,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from dribble.job import Job, completed, job_key
+from dribble.job import Job
+from dribble.job_folder import completed
+from dribble.store import job_key
 from dribble.results import load_table, read_json, write_json
 from test_launchers import LAUNCHERS, PROGRESS, launcher, run_sweep
 
@@ -207,7 +209,7 @@ def test_a_rerun_starts_from_a_clean_folder(compose_config, tmp_path):
 
 def test_job_records_mark_completeness_last(compose_config, tmp_path, monkeypatch):
     """A job killed while writing its table leaves no job.json, so it reads as incomplete."""
-    import dribble.job
+    import dribble.job_table
 
     cfg = compose_config("learner.episodes=20", "runs=2", "store=null", "figures=false")
     Job(cfg, tmp_path).run()
@@ -215,7 +217,7 @@ def test_job_records_mark_completeness_last(compose_config, tmp_path, monkeypatc
     def killed(*args, **kwargs):
         raise KeyboardInterrupt  # stands in for a kill: nothing after this point is written
 
-    monkeypatch.setattr(dribble.job, "save_table", killed)
+    monkeypatch.setattr(dribble.job_table, "save_table", killed)
     with pytest.raises(KeyboardInterrupt):
         Job(cfg, tmp_path).run()
     assert not (tmp_path / "job.json").exists()

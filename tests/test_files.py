@@ -17,7 +17,8 @@ import pytest
 from omegaconf import OmegaConf
 
 from dribble import results
-from dribble.job import Job, plugin_container
+from dribble.identity import plugin_container
+from dribble.job import Job
 from dribble.results import (POLICY_KIND, SCHEMA_VERSION, TABLE_KIND, ResultFileError, atomic_write_bytes,
                              load_policy, load_table, save_policy, save_table, table_meta)
 

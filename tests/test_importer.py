@@ -200,7 +200,7 @@ def test_an_evaluate_policy_with_unusable_values_is_refused_before_any_episode(t
 
 
 def test_a_reimported_policy_is_another_job(tmp_path, compose_config):
-    from dribble.job import job_key
+    from dribble.store import job_key
 
     policy = tmp_path / "p.npz"
     policy.write_bytes(b"first")

@@ -466,7 +466,8 @@ def test_reset_without_a_seed_continues_the_stream(make_simulator):
     assert np.array_equal(second, rollout(replay, seed=None))
 
 
-def test_noise_property_sets_the_model_parameter(make_simulator):
-    sim = make_simulator(noise=0.0)
-    sim.noise = 0.15
+def test_noise_is_the_configs_and_cannot_be_set(make_simulator):
+    sim = make_simulator(noise=0.15)
     assert sim.noise == 0.15 and sim.p.noise == 0.15
+    with pytest.raises(AttributeError):
+        sim.noise = 0.0

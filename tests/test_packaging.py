@@ -15,7 +15,7 @@ import hydra
 import pytest
 
 import dribble
-import dribble.app
+import dribble.schema
 
 ROOT = Path(__file__).resolve().parent.parent
 PYPROJECT = ROOT / "pyproject.toml"
@@ -55,9 +55,9 @@ def test_plugin_packages_depend_on_the_distribution_name():
 
 
 def test_configs_are_inside_the_package():
-    assert dribble.app.CONF_DIR == Path(dribble.__file__).resolve().parent / "conf"
-    assert (dribble.app.CONF_DIR / "config.yaml").is_file()
-    assert (dribble.app.CONF_DIR / "experiment" / "exp1_dl.yaml").is_file()
+    assert dribble.schema.CONF_DIR == Path(dribble.__file__).resolve().parent / "conf"
+    assert (dribble.schema.CONF_DIR / "config.yaml").is_file()
+    assert (dribble.schema.CONF_DIR / "experiment" / "exp1_dl.yaml").is_file()
 
 
 @in_source_tree

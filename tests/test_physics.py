@@ -221,7 +221,8 @@ def test_a_test_on_physics_keeps_the_jobs_task_values(compose_config, tmp_path):
     # evaluate.simulator; what only the physics world has keeps its defaults
     cfg = compose_config("method=nash_optimistic", "simulator.rx_penalty=sum", "evaluate.enabled=true",
                          "evaluate.simulator=physics", "learner.episodes=2", "store=null")
-    sim = Job(cfg, tmp_path).test_sim
+    sim = Job(cfg, tmp_path).evaluation.simulator
     assert isinstance(sim, PhysicsSimulator)
-    assert sim.cfg.ball_line_goal is True and sim.cfg.rx_penalty == "sum" and sim.cfg.noise == 0.1
+    assert sim.cfg.ball_line_goal is True and sim.cfg.rx_penalty == "sum"
+    assert sim.cfg.noise == cfg.evaluate.noise == 0.15 != cfg.simulator.noise  # built at the test protocol's NOISE
     assert sim.cfg.substeps == PhysicsConfig().substeps

@@ -10,7 +10,7 @@ from PIL import Image
 
 from dribble import replay
 from dribble.interfaces import TERMINATIONS
-from dribble.job import plugin_container
+from dribble.identity import plugin_container
 from dribble.measures import STEPS, TERM
 from dribble.results import save_policy
 from dribble.runner import build, generic_episodes, run_episodes
@@ -60,7 +60,7 @@ def test_same_seed_same_episode_other_seed_or_noise_another(policy):
     a = replay.run_episode(replay.rebuild(meta), arrays, seed=1)
     b = replay.run_episode(replay.rebuild(meta), arrays, seed=1)
     c = replay.run_episode(replay.rebuild(meta), arrays, seed=2)
-    d = replay.run_episode(replay.rebuild(meta), arrays, seed=1, noise=0.3)
+    d = replay.run_episode(replay.rebuild(meta, noise=0.3), arrays, seed=1)
     np.testing.assert_array_equal(a.robot, b.robot)
     assert not np.array_equal(a.robot[:20], c.robot[:20])
     assert not np.array_equal(a.robot[:20], d.robot[:20])

@@ -23,7 +23,9 @@ from dribble import fingerprint
 from dribble.collect import collect
 from dribble.collect import main as collect_main
 from dribble.config import ConfigError
-from dribble.job import Job, check_complete, completed, run_key
+from dribble.job import Job
+from dribble.job_folder import check_complete, completed
+from dribble.store import run_key
 from dribble.results import load_policy, load_table, read_json, write_json
 from test_faults import SLOW_SWEEP, sweep_command
 from test_launchers import LAUNCHERS, launcher, run_sweep
@@ -141,12 +143,12 @@ def test_a_jobs_keys_cover_the_built_in_plugins_source(compose_config):
 
 
 def test_keys_change_with_the_code(compose_config, monkeypatch):
-    from dribble import job
+    from dribble import store
 
     cfg = compose_config(*SMALL)
-    key, jkey = run_key(cfg, 0), job.job_key(cfg)
-    monkeypatch.setattr(job, "fingerprint", lambda cfg: {"digest": "another-code"})
-    assert run_key(cfg, 0) != key and job.job_key(cfg) != jkey
+    key, jkey = run_key(cfg, 0), store.job_key(cfg)
+    monkeypatch.setattr(store, "fingerprint", lambda cfg: {"digest": "another-code"})
+    assert run_key(cfg, 0) != key and store.job_key(cfg) != jkey
 
 
 # -- 2. the kernel cache hashes every module it compiles in ------------------------------------------------
@@ -192,7 +194,6 @@ def test_a_foreign_store_entry_is_refused_and_retrained(compose_config, tmp_path
 
 def test_a_stored_run_whose_config_differs_from_its_key_is_refused(compose_config, tmp_path, caplog):
     """A file whose header claims the slot's key but holds another config (edited by hand)."""
-    import dribble.job
     from dribble.results import save_policy
 
     store = tmp_path / "store"
@@ -206,7 +207,6 @@ def test_a_stored_run_whose_config_differs_from_its_key_is_refused(compose_confi
     Job(cfg, tmp_path / "b").run()
     assert any("trained with simulator.noise=0.1, not 0.05" in r.getMessage() and str(path) in r.getMessage()
                for r in caplog.records)
-    assert dribble.job  # imported for the monkeypatch-free check above
 
 
 # -- 4. resume verifies every file of a complete job -----------------------------------------------------------
@@ -432,12 +432,12 @@ def test_a_sweep_folder_that_cannot_be_locked_stops_the_sweep_in_one_line(tmp_pa
 ])
 def test_sizes_and_values_that_fail_late_are_refused_before_any_episode(compose_config, tmp_path, monkeypatch,
                                                                          overrides, key):
-    import dribble.job
+    import dribble.runner
 
     def no_training(*args, **kwargs):
         raise AssertionError("an episode ran")
 
-    monkeypatch.setattr(dribble.job, "train", no_training)
+    monkeypatch.setattr(dribble.runner, "train", no_training)
     cfg = compose_config("runs=5", "figures=false", "store=null", *overrides)
     with pytest.raises(ConfigError) as e:
         Job(cfg, tmp_path).run()

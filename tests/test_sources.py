@@ -144,9 +144,8 @@ def test_source_only_reaches_the_goal_on_both_paths(compose_config):
     """A handful of test episodes at NOISE 0.15: every one ends at the goal, the same on both paths."""
     stats = {}
     for engine in ("fast", "reference"):
-        cfg = compose_config(*SOURCE_ONLY, "source=best", f"engine={engine}")
+        cfg = compose_config(*SOURCE_ONLY, "source=best", f"engine={engine}", "simulator.noise=0.15")
         p = build(cfg)
-        p.simulator.noise = 0.15
         p.simulator.np_random = np.random.default_rng(11)
         agents = np.random.default_rng(12)
         p.learner.begin_run(agents)
@@ -163,7 +162,7 @@ def table2_row(compose_config, tmp_path, source):
     """Mean t_DP and %t_FS over test episodes 70..100 (the Table 2 protocol, MODEL.md Measures)."""
     cfg = compose_config(*SOURCE_ONLY, f"source={source}")
     job = Job(cfg, tmp_path)
-    df = job.table(job.test(0, None), 0, "test", cfg.evaluate.noise)
+    df = job.table.rows([(job.evaluation.run(0, None), 0, "test", job.evaluation.simulator)])
     lo, hi = cfg.evaluate.window
     w = df[(df.episode >= lo) & (df.episode <= hi)]
     assert (w.termination == "goal").all()

@@ -19,7 +19,8 @@ from hydra.errors import HydraException
 
 from dribble import registry, runner
 from dribble.config import ConfigError, Grid, error_line, validate
-from dribble.job import Job, check_top_level
+from dribble.job import Job
+from dribble.job_checks import check_top_level
 from dribble_plugins.learners.decentralized import DecentralizedConfig
 
 # Fast, harmless settings first: a case's own override comes later and wins.

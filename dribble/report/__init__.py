@@ -64,9 +64,10 @@ def sweep_fitness(configs: dict[str, Configuration], settings: Settings) -> Fitn
 
 
 def report(episodes: pd.DataFrame, out_dir: Path, settings: Settings | None = None,
-           figures: bool = True) -> dict[str, Path]:
+           figures: bool = True, families: dict[int, str] | None = None) -> dict[str, Path]:
     """Write every figure (unless ``figures`` is false) and table the sweep's data supports into
-    ``out_dir``; returns them by name."""
+    ``out_dir``; returns them by name. ``families``: each job's family as its record says
+    (:func:`configurations`)."""
     from ..results import atomic_write_text
     from ..sim2sim import sim2sim_figure, sim2sim_markdown, sim2sim_table
 
@@ -77,7 +78,7 @@ def report(episodes: pd.DataFrame, out_dir: Path, settings: Settings | None = No
         settings = dataclasses.replace(settings, experiment=ran[0])
     if settings.experiment == "default":  # no experiment: a sweep of the user's own
         settings = dataclasses.replace(settings, experiment="")
-    configs = configurations(episodes)
+    configs = configurations(episodes, families)
     fit = sweep_fitness(configs, settings)
     written: dict[str, Path] = draw(configs, out_dir, settings, fit) if figures else {}
 

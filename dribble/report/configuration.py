@@ -11,18 +11,17 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass, field
 
-import numpy as np
 import pandas as pd
 
-from .. import reference
+from .. import columns, reference
 from .. import thresholds as th
-from ..measures import best_run_score
+from ..identity import family_of
+from ..measures import best_run, best_run_score
 
 Q_ORDER = ("pessimistic", "zeros", "optimistic")
 SOURCE_ORDER = ("best", "fast", "slow")
 FAMILY_ORDER = ("DL", "CoSh", "NASh")
 PAPER_BEST = reference.BEST_INIT
-TRANSFER_FAMILY = {"none": "DL", "cosh": "CoSh", "nash": "NASh"}
 
 
 @dataclass
@@ -38,6 +37,7 @@ class Configuration:
     train: pd.DataFrame = field(repr=False)
     test: pd.DataFrame = field(repr=False)
     table2_row: str = "test"  # evaluate.table2_row: how the per-row Table 2 computes this method's row
+    family: str = ""  # what the learner says its method is compared within (job.json's method_identity)
 
     @property
     def identity(self) -> dict[str, str]:
@@ -47,16 +47,6 @@ class Configuration:
     def has(self, **identity: str) -> bool:
         """Whether this configuration's identity has these values (``learner="rl_flc"``)."""
         return all(getattr(self, k) == v for k, v in identity.items())
-
-    @property
-    def family(self) -> str:
-        if self.learner == "source_only":
-            return "source"
-        if self.learner == "rl_flc":
-            return "RL-FLC"
-        if self.learner == "decentralized":
-            return TRANSFER_FAMILY.get(self.transfer, self.transfer)
-        return self.learner
 
     @property
     def runs(self) -> int:
@@ -97,32 +87,23 @@ def run_scores(train: pd.DataFrame, episodes: int) -> pd.Series:
                      dtype=float).sort_index()
 
 
-def group_best(scores: np.ndarray, groups: np.ndarray) -> np.ndarray:
-    """The position of the best run of each group (a row of positions into ``scores``, ascending) by the
-    paper's rule: the highest score, the first (lowest run) of equal ones, as ``max()`` picks in a job."""
-    groups = np.atleast_2d(np.asarray(groups, dtype=np.int64))
-    return groups[np.arange(len(groups)), np.argmax(np.asarray(scores, dtype=float)[groups], axis=1)]
-
-
-def best_run(scores: pd.Series) -> int:
-    """The best run of all (``scores`` by run, ascending: :func:`run_scores`): the one best-run rule the
-    report applies, to all runs here and to groups of runs by :func:`group_best`."""
-    return int(scores.index[group_best(scores.to_numpy(), np.arange(len(scores)))[0]])
-
-
 DISTINGUISHING = ("simulator", "profile", "noise", "seed", "experiment")  # what else tells two jobs apart
 SHOWN_WITH_NAME = ("noise", "seed")  # shown as name=value in a label; swept config keys (dotted) are too
 
 
 def swept_columns(df: pd.DataFrame) -> list[str]:
-    """The columns a collection added for the config values its jobs differ in (dotted keys)."""
-    return [c for c in df.columns if "." in str(c)]
+    """The columns a collection added for the config values its jobs differ in (``columns.is_swept``)."""
+    return [c for c in df.columns if columns.is_swept(c)]
 
 
-def configurations(episodes: pd.DataFrame) -> dict[str, Configuration]:
+def configurations(episodes: pd.DataFrame, families: dict[int, str] | None = None) -> dict[str, Configuration]:
     """The sweep's configurations in job order, keyed by a unique label: the method name, and
     where two jobs share it, what differs between them ("NASh optimistic (physics)"), else the
-    job number."""
+    job number.
+
+    ``families`` (by job): each job's family as its record says (``job.json``'s ``method_identity``,
+    what a collection passes); a job without one gets what its plugins say (``identity.family_of``)."""
+    columns.check(episodes.columns, "sweep")
     df = episodes if "job" in episodes.columns else episodes.assign(job=0)
     first = df.sort_values("phase", key=lambda p: p != "train", kind="stable").drop_duplicates("job")
     jobs = first.sort_values("job").reset_index(drop=True)  # one row per job, its training noise when it trained
@@ -131,10 +112,11 @@ def configurations(episodes: pd.DataFrame) -> dict[str, Configuration]:
         same = jobs.index[jobs["method"] == method]
         candidates = [*swept_columns(jobs), *DISTINGUISHING]
         differing = [c for c in candidates if c in jobs and jobs.loc[same, c].astype(str).nunique() > 1]
-        if any("." in c for c in differing):  # a swept value says it; noise and the like follow from it
-            differing = [c for c in differing if "." in c]
+        if any(columns.is_swept(c) for c in differing):  # a swept value says it; noise and the like follow from it
+            differing = [c for c in differing if columns.is_swept(c)]
         for i in same:
-            extra = ", ".join(f"{c}={jobs.at[i, c]}" if c in SHOWN_WITH_NAME or "." in c else str(jobs.at[i, c])
+            extra = ", ".join(f"{c}={jobs.at[i, c]}" if c in SHOWN_WITH_NAME or columns.is_swept(c)
+                              else str(jobs.at[i, c])
                               for c in differing)
             labels[i] = f"{method} ({extra})"
         if len({labels[i] for i in same}) < len(same):
@@ -144,10 +126,11 @@ def configurations(episodes: pd.DataFrame) -> dict[str, Configuration]:
     parts = dict(tuple(df.groupby(["job", "phase"], sort=False, observed=True)))  # one pass over the table
     empty = df.iloc[:0]
     for i, row in jobs.iterrows():
-        out[labels[i]] = Configuration(labels[i], str(row["learner"]), str(row["transfer"]), str(row["q_init"]),
-                                       str(row["source"]), str(row["profile"]),
+        names = [str(row[k]) for k in ("learner", "transfer", "q_init", "source")]
+        family = (families or {}).get(int(row["job"])) or family_of(*names)
+        out[labels[i]] = Configuration(labels[i], *names, str(row["profile"]),
                                        parts.get((row["job"], "train"), empty), parts.get((row["job"], "test"), empty),
-                                       str(row.get("table2_row", "test")))
+                                       str(row.get("table2_row", "test")), family)
     return out
 
 
@@ -166,12 +149,12 @@ def learned(configs: dict[str, Configuration], family: str, source: str | None =
 
 def best_of(configs: dict[str, Configuration], family: str) -> Configuration | None:
     """Figure 5's pick for a method: the paper's best initialization when the sweep has it, else
-    the configuration with the highest final-window reward sum (the paper's best-run rule)."""
+    the configuration whose runs score highest on average by the paper's best-run rule."""
     candidates = learned(configs, family)
     for c in candidates:
         if c.q_init == PAPER_BEST[family]:
             return c
-    return max(candidates, key=lambda c: th.reward_score(c.train), default=None)
+    return max(candidates, key=lambda c: float(c.scores.mean()), default=None)  # mean over runs of the run score
 
 
 def compared(configs: dict[str, Configuration]) -> list[Configuration]:

@@ -11,7 +11,8 @@ import math
 from .. import reference
 from .. import stats as st
 from .. import thresholds as th
-from .configuration import Configuration, group_best
+from ..measures import group_best
+from .configuration import Configuration
 from .fitness import Fitness, fitness
 from .settings import Settings
 

@@ -90,10 +90,6 @@ class WorldSimulator(Simulator):
     def noise(self) -> float:
         return float(self.p.noise)
 
-    @noise.setter
-    def noise(self, value: float) -> None:
-        self.p = self.p._replace(noise=float(value))
-
     def state_layout(self) -> dict[str, int]:
         """Where each quantity sits in ``self.world``: :data:`.model.STATE`."""
         return {name: i for i, name in enumerate(model.STATE)}
