@@ -1,12 +1,15 @@
 """A fingerprint of the code that produces a job's numbers.
 
 A stored run or a complete job may be reused only by the code that made it. The fingerprint
-hashes the source files of the framework (the ``dribble`` package), of every plugin package a job
-uses (built-in or external, found from the registered classes' modules) and, transitively, of
-every other module those files import that is not an installed third-party distribution (a
-project's own helper modules). Installed third-party distributions they import (numba, numpy,
-pymunk, ...) count by name and version, and so does Python. Computed once per process and per
-set of packages: the cost is hashing a few hundred kilobytes of source, once.
+hashes the source file of every module a job imports: ``dribble.job`` and the modules of its plugins
+(built-in or external, found from the registered classes' modules), followed through every import of
+ours (inside functions too, with their parent packages; a project's own helper modules as well).
+Installed third-party distributions count by name and version, those that a module of ours imports
+when it is imported (numba, numpy, pymunk, pandas, ...); a library imported only inside a function
+(gymnasium for the adapters, mlflow for a tracker) is optional and does not count, nor does a module
+of ours the job never imports. Python's version counts. Computed once per process and per set of
+roots: the cost is hashing a few hundred kilobytes of source, once. :func:`changes` says what
+differs between two fingerprints, for the log of a job or run that is not reused.
 
 One mechanism serves the store, job completeness and the kernel cache
 (``dribble_plugins.kernel_cache`` hashes a kernel's package the same way).
@@ -84,39 +87,115 @@ def _version(top: str) -> str | None:
     return None
 
 
+# -- a job's fingerprint: the modules it imports ------------------------------------------------------
+def _module_file(name: str) -> Path | None:
+    """The source file of module ``name`` (a package's ``__init__.py``), or None."""
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError, AttributeError):
+        return None
+    if spec is None or not spec.origin or not spec.origin.endswith(".py"):
+        return None
+    return Path(spec.origin)
+
+
+def _module_imports(name: str, path: Path) -> tuple[set[str], set[str]]:
+    """What module ``name`` imports: every module named anywhere in it (relative ones resolved), and the
+    top-level names it imports when it is imported (outside functions: what it cannot run without)."""
+    try:
+        tree = ast.parse(path.read_bytes(), filename=str(path))
+    except (SyntaxError, ValueError, OSError):
+        return set(), set()
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    anywhere, at_import = set(), set()
+
+    def visit(node: ast.AST, in_function: bool) -> None:
+        named = []
+        if isinstance(node, ast.Import):
+            named = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1]) if node.level else ""
+            target = ".".join(p for p in (base, node.module or "") if p)
+            named = [target, *(f"{target}.{a.name}" for a in node.names)]
+        anywhere.update(named)
+        if not in_function:
+            at_import.update(n.split(".")[0] for n in named if n)
+        inner = in_function or isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
+        for child in ast.iter_child_nodes(node):
+            visit(child, inner)
+
+    visit(tree, False)
+    return anywhere, at_import
+
+
 @functools.lru_cache(maxsize=None)
-def fingerprint_of(packages: frozenset[str]) -> dict:
-    """``{"digest": hex, "sources": {package: digest}, "versions": [...], "python": ...}`` for ``packages``
-    (top-level module names) and what their files import."""
-    todo, seen = sorted(packages), set()
-    sources: dict[str, str] = {}
-    versions: set[str] = set()
-    stdlib = set(sys.stdlib_module_names) | set(sys.builtin_module_names)
+def _own(top: str, packages: frozenset[str], stdlib: frozenset[str] = frozenset()) -> bool:
+    """Whether top-level module ``top`` is code of ours, hashed by file: a package of ``packages``, or a
+    local module that is no installed distribution (a project's helper). Installed ones count by version."""
+    if top in packages:
+        return True
+    if top in stdlib:
+        return False
+    files = source_files(top)
+    return bool(files) and not _installed(files[0][1])
+
+
+@functools.lru_cache(maxsize=None)
+def modules_fingerprint(roots: frozenset[str], packages: frozenset[str]) -> dict:
+    """``{"digest", "sources": {module: digest}, "versions", "python"}`` of the modules of ``packages``
+    (top-level names: the framework and the plugins' packages) that ``roots`` (module names) import,
+    followed through every import, inside functions too, with their parent packages; and the versions
+    of the installed distributions those modules import when they are imported (an optional library
+    a function imports, such as gymnasium for the adapters or mlflow for a tracker, does not count)."""
+    todo, seen, sources, versions = sorted(roots), set(), {}, set()
+    stdlib = frozenset(sys.stdlib_module_names) | frozenset(sys.builtin_module_names) | {"__future__"}
     while todo:
-        top = todo.pop()
-        if top in seen or top in stdlib or top == "__future__":
+        name = todo.pop()
+        if name in seen:
             continue
-        seen.add(top)
-        files = source_files(top)
-        if top not in packages and (not files or _installed(files[0][1])):
-            v = _version(top)  # a third-party distribution, or a module without source
-            if v:
-                versions.add(v)
+        seen.add(name)
+        path = _module_file(name)
+        if path is None:
             continue
-        h = hashlib.sha256()
-        for name, f in files:
-            h.update(name.encode() + b"\0" + f.read_bytes() + b"\0")
-            todo += sorted(_imports(f) - seen)
-        v = _version(top)
-        sources[top] = h.hexdigest()[:16] + (f" ({v})" if v else "")
+        sources[name] = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+        anywhere, at_import = _module_imports(name, path)
+        parents = [".".join(name.split(".")[:i]) for i in range(1, name.count(".") + 1)]
+        todo += sorted({m for m in (*anywhere, *parents) if _own(m.split(".")[0], packages, stdlib)} - seen)
+        for top in at_import - stdlib:
+            if not _own(top, packages, stdlib):
+                v = _version(top)
+                if v:
+                    versions.add(v)
     for name in ALWAYS:
         v = _version(name)
         if v:
             versions.add(v)
     python = sys.version.split()[0]
     blob = repr((sorted(sources.items()), sorted(versions), python)).encode()
-    return {"digest": hashlib.sha256(blob).hexdigest()[:20], "sources": sources, "versions": sorted(versions),
-            "python": python}
+    return {"digest": hashlib.sha256(blob).hexdigest()[:20], "sources": dict(sorted(sources.items())),
+            "versions": sorted(versions), "python": python}
+
+
+def changes(old: dict | None, new: dict) -> str:
+    """What differs between two fingerprints, one line: the modules edited, added or removed, the
+    libraries whose versions changed, Python ("dribble_plugins.simulators.model edited; numba 0.60.0 -> 0.61.0")."""
+    if not isinstance(old, dict) or not isinstance(old.get("sources"), dict):
+        return "the earlier code's fingerprint does not say what it covered"
+    parts = []
+    a, b = old["sources"], new["sources"]
+    edited = sorted(m for m in a.keys() & b.keys() if a[m] != b[m])
+    for what, names in (("edited", edited), ("now imported", sorted(b.keys() - a.keys())),
+                        ("no longer imported", sorted(a.keys() - b.keys()))):
+        if names:
+            parts.append(f"{', '.join(names[:5])}{' and more' if len(names) > 5 else ''} {what}")
+    va = {v.rsplit(" ", 1)[0]: v.rsplit(" ", 1)[-1] for v in old.get("versions") or []}
+    vb = {v.rsplit(" ", 1)[0]: v.rsplit(" ", 1)[-1] for v in new.get("versions") or []}
+    for lib in sorted(va.keys() | vb.keys()):
+        if va.get(lib) != vb.get(lib):
+            parts.append(f"{lib} {va.get(lib, 'absent')} -> {vb.get(lib, 'absent')}")
+    if old.get("python") != new.get("python"):
+        parts.append(f"Python {old.get('python')} -> {new.get('python')}")
+    return "; ".join(parts) or "the fingerprint's digest differs"
 
 
 def plugin_packages(entries: Iterable) -> set[str]:
@@ -130,12 +209,21 @@ def plugin_packages(entries: Iterable) -> set[str]:
     return tops
 
 
+def plugin_modules(entries: Iterable) -> set[str]:
+    """The modules that define these registry entries' classes and configs."""
+    return {cls.__module__ for entry in entries for cls in (entry.cls, entry.config_cls)}
+
+
 def code_fingerprint(entries: Iterable = ()) -> dict:
-    """The fingerprint of the framework and of the plugins behind ``entries`` (registry entries)."""
-    return fingerprint_of(frozenset({"dribble", *plugin_packages(entries)}))
+    """The fingerprint of a job's code: ``dribble.job`` and the modules of the plugins behind ``entries``
+    (registry entries), with everything of ours they import (:func:`modules_fingerprint`)."""
+    entries = list(entries)
+    return modules_fingerprint(frozenset({"dribble.job", *plugin_modules(entries)}),
+                               frozenset({"dribble", *plugin_packages(entries)}))
 
 
 def clear_cache() -> None:
     """Forget computed fingerprints (after source files changed in this process; tests)."""
-    fingerprint_of.cache_clear()
+    modules_fingerprint.cache_clear()
+    _own.cache_clear()
     _distributions.cache_clear()

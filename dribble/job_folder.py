@@ -12,6 +12,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from .config import summarize
+from .fingerprint import changes
 from .results import file_digest, read_json
 from .store import fingerprint, job_key
 
@@ -56,10 +57,10 @@ def check_complete(cfg: DictConfig, job_dir: Path) -> tuple[dict | None, str]:
         return None, f"{path} is not a job record"
     if record.get("status") != "ok":
         return None, "its earlier run did not finish ok"
-    code = fingerprint(cfg)["digest"]
+    now = fingerprint(cfg)
     found = record.get("fingerprint", {}).get("digest") if isinstance(record.get("fingerprint"), dict) else None
-    if found != code:
-        return None, f"its results were made by other code (fingerprint {found}, now {code})"
+    if found != now["digest"]:
+        return None, f"its results were made by other code ({changes(record.get('fingerprint'), now)})"
     if record.get("key") != job_key(cfg):
         return None, "its config differs from this job's"
     files = record.get("files")

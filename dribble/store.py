@@ -19,7 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from . import __version__
 from .config import ConfigError, summarize
-from .fingerprint import code_fingerprint
+from .fingerprint import changes, code_fingerprint
 from .identity import PLUGIN_KINDS, plugin_container
 from .results import ResultFileError, atomic_write_bytes, atomic_write_text, load_policy
 
@@ -114,15 +114,35 @@ class RunStore:
 
     def save(self, key: str, run: int, data: bytes, config_yaml: str) -> None:
         save_policy_file(self.path(key, run), data, config_yaml)
+        note = {"key": key, "fingerprint": fingerprint(self.cfg)}  # what made the config's latest run
+        atomic_write_text(self.latest(run), json.dumps(note, sort_keys=True))
+
+    def latest(self, run: int) -> Path:
+        """The note of which code made the latest stored run ``run`` of this config, whatever the code: a
+        key without the code fingerprint, so a run that is not reused can say what changed."""
+        blob = json.dumps({"version": __version__, "plugins": plugin_container(self.cfg), "seed": self.cfg.seed,
+                           "run": run}, sort_keys=True)
+        return self.folder / "latest" / f"{hashlib.sha256(blob.encode()).hexdigest()[:20]}_run_{run}.json"
+
+    def why_missing(self, key: str, run: int) -> str:
+        """Why the store has no run ``run`` at ``key``: none of this config, or one made by other code."""
+        try:
+            note = json.loads(self.latest(run).read_text())
+        except (OSError, ValueError):
+            return f"the store has no run of this config and code, key {key}"
+        if not isinstance(note, dict) or note.get("key") == key:
+            return f"the store has no run of this config and code, key {key}"
+        what = changes(note.get("fingerprint"), fingerprint(self.cfg))
+        return f"the store's run of this config was made by other code ({what}), key {key}"
 
     def foreign(self, meta: dict, key: str, run: int) -> str | None:
         """Why a stored run's own header does not belong to the slot it was found in (None: it does)."""
-        code = fingerprint(self.cfg)["digest"]
+        now = fingerprint(self.cfg)
         found = (meta.get("fingerprint") or {}).get("digest") if isinstance(meta.get("fingerprint"), dict) else None
         if meta.get("key") != key:
             return f"its header names key {meta.get('key')!r}, not {key!r}"
-        if found != code:
-            return f"it was trained by other code (fingerprint {found}, now {code})"
+        if found != now["digest"]:
+            return f"it was trained by other code ({changes(meta.get('fingerprint'), now)})"
         expected = json.loads(json.dumps(plugin_container(self.cfg), sort_keys=True))
         if meta.get("config") != expected:
             where, stored, wanted = first_difference(meta.get("config"), expected)

@@ -43,8 +43,7 @@ class Training:
             log.info("%s run %d (%s): reusing the stored run %s", self.method, run, run_span(cfg.runs), path)
             return stats
         if self.store is not None and cfg.resume:
-            log.info("%s run %d: training (the store has no run of this config and code, key %s)", self.method,
-                     run, key)
+            log.info("%s run %d: training (%s)", self.method, run, self.store.why_missing(key, run))
         progress = Progress(f"{self.method} run {run} ({run_span(cfg.runs)})", self.plugins.learner.cfg.episodes)
         t0 = time.perf_counter()
         stats = runner.train(self.plugins, self.fast, cfg.seed, run, cfg.chunk, progress=progress)

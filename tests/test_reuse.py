@@ -95,8 +95,8 @@ def test_a_code_change_retrains_stored_runs_and_redoes_complete_jobs(tmp_path):
     install_plugin(tmp_path / "site", BIASED_PLUGIN.replace("BIAS = 0.0", "BIAS = 5.0"))
     out = dribble(args, tmp_path, env)
     log = out.stdout + out.stderr
-    assert "is redone: its results were made by other code (fingerprint" in log
-    assert log.count("training (the store has no run of this config and code") == 2
+    assert "is redone: its results were made by other code (biased_plugin edited)" in log
+    assert log.count("training (the store's run of this config was made by other code (biased_plugin edited)") == 2
     assert "reusing the stored run" not in log
     after = load_table(tmp_path / "job" / "episodes.parquet")
     fresh = tmp_path / "fresh"
@@ -111,25 +111,49 @@ def test_a_code_change_retrains_stored_runs_and_redoes_complete_jobs(tmp_path):
     assert {v.split()[0] for v in record["fingerprint"]["versions"]} >= {"numba", "numpy"}
 
 
-def test_the_fingerprint_follows_every_source_file_and_local_import(tmp_path, monkeypatch):
+def test_the_fingerprint_follows_every_module_imported_and_local_import(tmp_path, monkeypatch):
     (tmp_path / "fp_pkg" / "sub").mkdir(parents=True)
-    (tmp_path / "fp_pkg" / "__init__.py").write_text("import fp_helper\nimport numpy\n")
+    (tmp_path / "fp_pkg" / "__init__.py").write_text("import fp_helper\nimport numpy\n\n\ndef later():\n"
+                                                     "    from .sub import consts\n    import scipy\n")
     (tmp_path / "fp_pkg" / "sub" / "__init__.py").write_text("")
     (tmp_path / "fp_pkg" / "sub" / "consts.py").write_text("C = 1\n")
+    (tmp_path / "fp_pkg" / "sub" / "unused.py").write_text("U = 1\n")  # nothing imports it
     (tmp_path / "fp_helper.py").write_text("H = 1\n")  # a project-local module outside the package
     monkeypatch.syspath_prepend(str(tmp_path))
-    fingerprint.clear_cache()
-    first = fingerprint.fingerprint_of(frozenset({"fp_pkg"}))
-    assert set(first["sources"]) == {"fp_pkg", "fp_helper"}
-    assert any(v.startswith("numpy ") for v in first["versions"]) and first["python"] == sys.version.split()[0]
-    for path, text in (("fp_pkg/sub/consts.py", "C = 2\n"), ("fp_helper.py", "H = 2\n"),
-                       ("fp_pkg/sub/new.py", "N = 1\n")):
-        (tmp_path / path).write_text(text)
+
+    def fp():
         fingerprint.clear_cache()
-        now = fingerprint.fingerprint_of(frozenset({"fp_pkg"}))
+        return fingerprint.modules_fingerprint(frozenset({"fp_pkg"}), frozenset({"fp_pkg"}))
+
+    first = fp()
+    assert set(first["sources"]) == {"fp_pkg", "fp_pkg.sub", "fp_pkg.sub.consts", "fp_helper"}
+    assert any(v.startswith("numpy ") for v in first["versions"]) and first["python"] == sys.version.split()[0]
+    assert not any(v.startswith("scipy ") for v in first["versions"])  # imported inside a function: optional
+    (tmp_path / "fp_pkg" / "sub" / "unused.py").write_text("U = 2\n")
+    (tmp_path / "fp_pkg" / "sub" / "new.py").write_text("N = 1\n")
+    assert fp()["digest"] == first["digest"]  # modules the code never imports do not count
+    for path, module in (("fp_pkg/sub/consts.py", "fp_pkg.sub.consts"), ("fp_helper.py", "fp_helper")):
+        (tmp_path / path).write_text("X = 2\n")
+        now = fp()
         assert now["digest"] != first["digest"], path
+        assert fingerprint.changes(first, now) == f"{module} edited"
         first = now
     fingerprint.clear_cache()
+
+
+def test_optional_libraries_and_unused_modules_are_not_in_a_jobs_fingerprint(compose_config):
+    """Installing gymnasium (or mlflow, scipy, tensorboard) retrains nothing; an edit to the model would."""
+    from dribble.store import fingerprint as job_fingerprint
+
+    fp = job_fingerprint(compose_config(*SMALL))
+    libraries = {v.split()[0] for v in fp["versions"]}
+    assert libraries >= {"numba", "numpy", "pymunk", "pandas"}
+    assert not libraries & {"gymnasium", "pettingzoo", "mlflow-skinny", "mlflow", "scipy", "tensorboard", "optuna"}
+    assert "dribble_plugins.simulators.model" in fp["sources"] and "dribble.adapters" not in fp["sources"]
+    edited = {**fp, "sources": {**fp["sources"], "dribble_plugins.simulators.model": "0" * 16}}
+    upgraded = {**fp, "versions": [v if not v.startswith("numba ") else "numba 0.1.0" for v in fp["versions"]]}
+    assert fingerprint.changes(edited, fp) == "dribble_plugins.simulators.model edited"
+    assert fingerprint.changes(upgraded, fp).startswith("numba 0.1.0 -> ")
 
 
 def test_a_jobs_keys_cover_the_built_in_plugins_source(compose_config):
