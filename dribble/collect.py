@@ -14,7 +14,7 @@ from typing import Any
 
 import pandas as pd
 from hydra.experimental.callback import Callback
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from . import columns
 from .config import flatten
@@ -122,9 +122,10 @@ def check_sweep_dir(sweep_dir: Path) -> None:
                            "and no job.json of its own)")
 
 
-def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None = None) -> dict[str, Any]:
+def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None = None, csv: bool = False
+            ) -> dict[str, Any]:
     """Collect the sweep; ``into`` receives the job summary before the report is drawn, so a
-    report that fails cannot hide failed jobs."""
+    report that fails cannot hide failed jobs. ``csv`` (``collect.csv``): also ``episodes.csv``."""
     sweep_dir = Path(sweep_dir)
     check_sweep_dir(sweep_dir)
     for name in SWEEP_TABLES:
@@ -188,7 +189,9 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
         for c in columns.CATEGORIES:  # a closed set in a job's table, text in the sweep's
             episodes[c] = episodes[c].astype(str)
         columns.check(episodes.columns, "sweep")
-        save_table(sweep_dir / "episodes.parquet", episodes, {"collected": True}, csv=True)
+        save_table(sweep_dir / "episodes.parquet", episodes, {"collected": True}, csv=csv)
+        if not csv:  # an earlier collection's text table would no longer be this one (checked above: ours)
+            (sweep_dir / "episodes.csv").unlink(missing_ok=True)
         summary["rows"] = len(episodes)
         from .report import report
 
@@ -272,7 +275,8 @@ class CollectCallback(Callback):
         from .loggers import end_sweep
 
         try:
-            summary = collect(Path(config.hydra.sweep.dir), figures=bool(config.get("figures", True)), into=LAST_SWEEP)
+            summary = collect(Path(config.hydra.sweep.dir), figures=bool(config.get("figures", True)), into=LAST_SWEEP,
+                              csv=bool(OmegaConf.select(config, "collect.csv", default=False)))
             LAST_SWEEP.update(summary)
         except Exception as e:
             LAST_SWEEP["error"] = f"collecting {config.hydra.sweep.dir} failed: {describe_error(e)}"
@@ -302,6 +306,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="dribble-collect", description=__doc__.splitlines()[0])
     parser.add_argument("sweep_dir", type=Path, help="a sweep folder (outputs/multirun/NAME/DATE)")
     parser.add_argument("--no-figures", action="store_true", help="tables only")
+    parser.add_argument("--csv", action="store_true", help="also episodes.csv, the collected table as text (as collect.csv=true)")
     args = parser.parse_args(argv)
     if not args.sweep_dir.is_dir():
         print(f"dribble-collect: error: {args.sweep_dir} is not a folder", file=sys.stderr)
@@ -312,7 +317,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         check_sweep_dir(args.sweep_dir)  # before its lock file is made in it
         with locked(args.sweep_dir, "sweep folder"):  # a running sweep holds it until its own collection is written
-            summary = collect(args.sweep_dir, figures=not args.no_figures)
+            summary = collect(args.sweep_dir, figures=not args.no_figures, csv=args.csv)
     except LockedError as e:
         print(f"dribble-collect: error: {e}", file=sys.stderr)
         return 1

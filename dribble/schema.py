@@ -132,6 +132,13 @@ class ObjectiveConfig:
 
 
 @dataclass
+class CollectConfig:
+    """What a sweep's collection writes besides its parquet table, Table 2, the figures and the summary."""
+
+    csv: bool = False  # also episodes.csv, the collected table as text (slow and large: 800 MB at 100 runs)
+
+
+@dataclass
 class DribbleConfig:
     simulator: Any = None
     learner: Any = None
@@ -153,6 +160,7 @@ class DribbleConfig:
     evaluate: EvaluateConfig = field(factory=EvaluateConfig)
     fitness: FitnessConfig = field(factory=FitnessConfig)
     report: ReportConfig = field(factory=ReportConfig)
+    collect: CollectConfig = field(factory=CollectConfig)
     logger: Any = None  # the logger group: csv (default) | tensorboard | mlflow (dribble.loggers)
     objective: ObjectiveConfig = field(factory=ObjectiveConfig)
 

@@ -27,7 +27,7 @@ log = logging.getLogger("dribble")
 
 # Keys that change how a job runs or what else it writes, never its numbers: a job done with
 # other values of these is still complete (the fast and reference engines agree bit for bit).
-NOT_IN_JOB_KEY = ("engine", "chunk", "store", "resume", "figures", "logger", "report")
+NOT_IN_JOB_KEY = ("engine", "chunk", "store", "resume", "figures", "logger", "report", "collect")
 
 
 def job_entries(cfg: DictConfig) -> list:

@@ -54,6 +54,23 @@ def test_every_job_of_the_sweep_is_collected(sweep):
     assert runs.to_dict() == {m: ([0] if m.endswith("source") else [0, 1]) for m in TABLE2_METHODS}
     assert (test.groupby(["method", "run"], observed=True).size() == 10).all()
     assert (test["noise"] == 0.15).all()
+    assert set(jobs["family"]) == {"DL", "CoSh", "NASh", "source", "RL-FLC"}  # what each job's learner says
+    assert not (sweep / "episodes.csv").exists()  # the text table only when asked (collect.csv=true)
+
+
+@pytest.mark.slow
+def test_collect_csv_writes_the_text_table_and_a_later_collection_without_it_removes_it(sweep, tmp_path):
+    import shutil
+
+    from dribble.collect import collect
+
+    copy = tmp_path / "sweep"
+    shutil.copytree(sweep, copy)
+    collect(copy, figures=False, csv=True)
+    text = pd.read_csv(copy / "episodes.csv")
+    assert len(text) == len(load_table(copy / "episodes.parquet")) and list(text.columns)[0] == "job"
+    collect(copy, figures=False)
+    assert not (copy / "episodes.csv").exists()  # no stale text table beside a newer parquet one
 
 
 @pytest.mark.slow

@@ -426,7 +426,7 @@ def test_a_full_disk_during_collection_fails_the_command_naming_the_file(tmp_pat
     sweep = tmp_path / "sweep"
     figures = "figures=true" if name.endswith(".pdf") else "figures=false"
     out = dribble(["-m", "q_init=zeros", "learner.episodes=20", "runs=2", "store=null", "experiment_name=exp1_dl",
-                   f"hydra.sweep.dir={sweep}", figures], tmp_path, env, ok=False)
+                   f"hydra.sweep.dir={sweep}", figures, "collect.csv=true"], tmp_path, env, ok=False)
     assert out.returncode == 1, out.stdout + out.stderr
     last = out.stderr.strip().splitlines()[-1]
     assert last == f"dribble: error: collecting {sweep} failed: No space left on device: {sweep / name}"

@@ -17,7 +17,7 @@ defaults:
   - method: null
   - experiment: null
 
-# The top-level values (seed, runs, engine, chunk, label, store, resume, figures, evaluate, fitness,
+# The top-level values (seed, runs, engine, chunk, label, store, resume, figures, evaluate, fitness, collect,
 # report, objective), their defaults and their domains are declared once, in dribble/schema.py
 # (DribbleConfig); `dribble --cfg job` prints them composed.
 
