@@ -142,3 +142,58 @@ def test_table2_claims_use_the_best_of_5_procedure_with_more_runs_and_the_test_e
         assert many[key].unit == report.RUNS and many[key].n == 100
         assert "2000 draws of a random group of 5" in many[key].test and "central 95 %" in many[key].test
         assert many[key].status in ("reproduced", "contradicted")
+
+
+def test_a_registered_claim_is_judged_after_the_papers_and_listed_in_claims_csv():
+    # what a plugin package does on import: one definition, under a key of its own
+    from dribble.report.claim_registry import ClaimSpec, claim, registered_claims, unregister_claim
+
+    @claim("nash_trains", statement="NASh trains in every run", statistic="runs of Figure 5's NASh",
+           test="count", tolerance="at least 2 runs")
+    def nash_trains(x, spec: ClaimSpec) -> report.Claim:
+        runs = x.picks["NASh"].runs if x.picks["NASh"] is not None else 0
+        return report.Claim(spec.statement, report.REPRODUCED if runs >= 2 else report.UNDECIDED, f"{runs} runs",
+                            spec.key, runs)
+
+    try:
+        assert registered_claims()[-1].key == "nash_trains"
+        frame = report.claims_frame(list(verdicts(paper_sweep(runs=3, episodes=60)).values()))
+        row = frame.iloc[-1]
+        assert (row["key"], row["claim"], row["status"], row["n"]) == ("nash_trains", "NASh trains in every run",
+                                                                       "reproduced", 3)
+        assert list(frame["key"][:2]) == ["dl_asymptote", "best_init_dl"]  # the paper's claims first, in order
+    finally:
+        unregister_claim("nash_trains")
+    assert "nash_trains" not in {s.key for s in registered_claims()}
+
+
+def test_a_claim_key_is_declared_once_and_returned_only_as_declared():
+    from dribble.report.claim_registry import ClaimError, claim, evaluate_claims, unregister_claim
+
+    with pytest.raises(ClaimError, match="'nash_reach' is already declared by dribble.report.claims_threshold"):
+        claim("nash_reach", statement="again")(lambda x, spec: [])
+    with pytest.raises(ClaimError, match="'reward_x' is already declared"):
+        claim("mine", statement="parts", parts=("reward_x",))(lambda x, spec: [])
+    assert "mine" not in _keys()  # refused whole: none of its keys taken
+
+    @claim("data_keyed", statement="a key made from the data")
+    def data_keyed(x, spec):
+        return report.Claim(spec.statement, report.INFORMATION, "", f"{spec.key}_{len(x.configs)}")
+
+    try:
+        with pytest.raises(ClaimError, match="returned key 'data_keyed_0': it declares data_keyed"):
+            evaluate_claims(_inputs())
+    finally:
+        unregister_claim("data_keyed")
+
+
+def _keys() -> set[str]:
+    from dribble.report.claim_registry import registered_claims
+
+    return {k for s in registered_claims() for k in s.keys}
+
+
+def _inputs():
+    from dribble.report.claim_registry import ClaimInputs
+
+    return ClaimInputs({}, pd.DataFrame(), pd.DataFrame(), report.Settings())

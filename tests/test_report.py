@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from dribble import reference, report, stats
-from dribble.report import paper_claims
+from dribble.report import claims_learning, verdicts
 from dribble import thresholds as th
 
 PLUGINS = {  # method -> (learner, transfer, q_init, source)
@@ -174,7 +174,7 @@ def test_figure5_takes_the_papers_pick_else_the_best_reward_sum():
 def test_identical_initializations_are_reported_not_ranked():
     same = [rows(m, j, t_dp=lambda r, e: 40 + e) for j, m in enumerate(["DL pessimistic", "DL zeros", "DL optimistic"])]
     configs = report.configurations(pd.concat(same))
-    claim = paper_claims._best_init_claim(report.learned(configs, "DL"), "DL", "DL zeros best")
+    claim = claims_learning.best_init_claim("best_init_dl", "DL zeros best", report.learned(configs, "DL"), "DL")
     assert claim.status == "fails by construction" and "identical" in claim.ours and "not tested" in claim.test
     assert report.identical_families(configs) == ["DL"]
     assert "Q + c" in "\n".join(report.invariance_markdown(configs))
@@ -195,7 +195,8 @@ def _inits(shift, sd, runs=6):
 @pytest.mark.parametrize("shift, sd, status", [(1.0, 0.1, "reproduced"), (-1.0, 0.1, "contradicted"),
                                                (0.05, 1.0, "undecided")])
 def test_initializations_are_ordered_by_a_permutation_test_on_run_level_reward_sums(shift, sd, status):
-    claim = paper_claims._best_init_claim(report.learned(_inits(shift, sd), "DL"), "DL", "DL zeros best")
+    claim = claims_learning.best_init_claim("best_init_dl", "DL zeros best", report.learned(_inits(shift, sd), "DL"),
+                                            "DL")
     assert claim.status == status
     assert claim.n == 6 and claim.unit == report.RUNS and "Welch" in claim.test and "diff" in claim.ci
     if status == "undecided":
@@ -274,8 +275,10 @@ def test_threshold_claim_uses_each_methods_pick():
     assert claims["nash_over_dl"].ci.startswith("ratio of the mean curves' times (%) 33.3 [33.3, 33.3]")
     assert claims["nash_over_cosh"].ci.startswith("ratio of the mean curves' times (%) 50.0 [50.0, 50.0]")
     assert claims["nash_over_dl"].status == claims["nash_over_cosh"].status == "contradicted"
-    # at a threshold other than the paper's: measured, shown, not judged
-    assert claims["nash_over_dl_0.25"].status == "information" and claims["nash_over_dl_0.25"].needed is None
+    # at the thresholds declared beside the paper's (whatever the training table's): measured, shown, not judged
+    assert claims["nash_over_dl_0.2"].status == "information" and claims["nash_over_dl_0.2"].needed is None
+    assert claims["nash_over_dl_0.2"].ci.startswith("ratio of the mean curves' times (%) 33.3 [33.3, 33.3]")
+    assert not any(k.endswith("_0.25") for k in claims)
 
 
 def test_threshold_claims_are_not_checked_on_short_runs():
@@ -317,7 +320,7 @@ def test_training_table_gives_runs_se_and_a_bootstrap_ci_of_each_mean():
                                             (0.30, 0.35, "contradicted"), (float("nan"), float("nan"), "undecided")])
 def test_value_claims_hold_the_papers_value_against_the_ci(lo, hi, status):
     iv = stats.Interval(0.27, lo, hi, 5)
-    claim = paper_claims._value_claim("k", "text", iv, 0.266, 0.266 / 1.5, 0.266 * 1.5, report.RUNS, "ratio")
+    claim = verdicts.value_claim("k", "text", iv, 0.266, 0.266 / 1.5, 0.266 * 1.5, report.RUNS, "ratio")
     assert claim.status == status
 
 

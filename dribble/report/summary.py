@@ -9,7 +9,8 @@ from .. import thresholds as th
 from .configuration import FAMILY_ORDER, Configuration, best_of, compared, identical_families
 from .formatting import episodes_text, mean_se_ci, number, percent
 from .fitness import RESAMPLES as FITNESS_RESAMPLES
-from .paper_claims import ASYMPTOTE_SLACK, RATIO_FACTOR, SPEEDUP_POINTS, claims_markdown
+from .claim_tables import claims_markdown
+from .claim_tolerances import ASYMPTOTE_SLACK, RATIO_FACTOR, SPEEDUP_POINTS
 from .tables import BEST_OF, GROUPS
 from .settings import Settings
 
