@@ -7,6 +7,7 @@ unfinished job is listed in ``jobs.csv`` with its error; the others are still co
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
 from pathlib import Path
@@ -122,32 +123,58 @@ def check_sweep_dir(sweep_dir: Path) -> None:
                            "and no job.json of its own)")
 
 
+MANIFEST = "collection.json"  # which files of the sweep folder one collection wrote, and of which jobs
+
+
 def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None = None, csv: bool = False
             ) -> dict[str, Any]:
     """Collect the sweep; ``into`` receives the job summary before the report is drawn, so a
-    report that fails cannot hide failed jobs. ``csv`` (``collect.csv``): also ``episodes.csv``."""
+    report that fails cannot hide failed jobs. ``csv`` (``collect.csv``): also ``episodes.csv``.
+
+    One collection's outputs are all or nothing: the previous collection's files (its manifest,
+    ``collection.json``, lists them) and temp files of a killed write are removed first, a manifest
+    saying ``writing`` stands while this one writes, and the manifest written last lists every file
+    it wrote with its size and sha256 and the jobs they describe."""
     sweep_dir = Path(sweep_dir)
     check_sweep_dir(sweep_dir)
     for name in SWEEP_TABLES:
         if not _written_by_collect(sweep_dir / name):
             raise CollectError(f"{sweep_dir / name}: refusing to replace a file a collection did not write")
+    clear_collection(sweep_dir)
+    before = _files(sweep_dir)
+    tables, jobs, configs = read_jobs(sweep_dir)
+    atomic_write_text(sweep_dir / MANIFEST, json.dumps({"status": "writing", "jobs": [r["job"] for r in jobs]}))
+    swept = add_swept(tables, jobs, configs)
+    jobs_df = pd.DataFrame(jobs)
+    columns.check(jobs_df.columns, "jobs")
+    if len(jobs_df):
+        atomic_write_text(sweep_dir / "jobs.csv", jobs_df.to_csv(index=False))
+    failed = [f"{r['job']}: {r['status']}: {r['error']}" for r in jobs if r["status"] != "ok"]
+    summary: dict[str, Any] = {"sweep_dir": str(sweep_dir), "jobs": len(jobs), "ok": len(jobs) - len(failed),
+                               "failed": failed}
+    if into is not None:
+        into.clear()
+        into.update(summary)
+    episodes = None
+    if tables:
+        episodes = concat_categories(tables)
+        tables.clear()  # the rows are held once from here on
+        summary["rows"] = len(episodes)
+        write_tables(sweep_dir, episodes, jobs, figures, csv)
+    if "objective" in jobs_df:
+        write_study(sweep_dir, jobs_df, list(swept), episodes)
+    write_manifest(sweep_dir, before, jobs)
+    log.info("collected %s: %d jobs ok, %d failed or unfinished", sweep_dir, summary["ok"], len(failed))
+    return summary
+
+
+def read_jobs(sweep_dir: Path) -> tuple[list[pd.DataFrame], list[dict], dict[int, dict]]:
+    """Every job folder's row of ``jobs.csv``; the tables of the ok ones (each checked against its record)
+    and their configs."""
     tables, jobs, configs = [], [], {}
-    record: Any = None
     for d in job_dirs(sweep_dir):
         row = {"job": int(d.name), "dir": d.name, "status": "incomplete", "error": ""}
-        record_path = d / "job.json"
-        if record_path.exists():
-            try:
-                record = read_json(record_path)
-                if not isinstance(record, dict):
-                    raise ValueError(f"expected a JSON object, found {type(record).__name__}")
-                family = (record.get("method_identity") or {}).get("family", "")
-                row.update(status=record.get("status", "?"), error=record.get("error", ""),
-                           method=record.get("method", ""), family=family, seconds=record.get("seconds"))
-                if record.get("objective") is not None:
-                    row["objective"] = record["objective"]
-            except (OSError, ValueError) as e:
-                row.update(status="failed", error=f"unreadable {record_path}: {e}")
+        record = job_row(d, row)
         if row["status"] == "ok":
             try:
                 df = load_table(d / "episodes.parquet")
@@ -160,8 +187,32 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
             except (ResultFileError, FileNotFoundError) as e:
                 row.update(status="failed", error=str(e))
         jobs.append(row)
-    # Each swept value becomes a column of jobs.csv and of the collected table, so tables, labels and
-    # legends say what was swept ("DL zeros (learner.alpha=0.3)").
+    return tables, jobs, configs
+
+
+def job_row(d: Path, row: dict) -> dict | None:
+    """Fill a job's ``jobs.csv`` row from its ``job.json``; the record (None without a readable one)."""
+    record_path = d / "job.json"
+    if not record_path.exists():
+        return None
+    try:
+        record = read_json(record_path)
+        if not isinstance(record, dict):
+            raise ValueError(f"expected a JSON object, found {type(record).__name__}")
+    except (OSError, ValueError) as e:
+        row.update(status="failed", error=f"unreadable {record_path}: {e}")
+        return None
+    family = (record.get("method_identity") or {}).get("family", "")
+    row.update(status=record.get("status", "?"), error=record.get("error", ""), method=record.get("method", ""),
+               family=family, seconds=record.get("seconds"))
+    if record.get("objective") is not None:
+        row["objective"] = record["objective"]
+    return record
+
+
+def add_swept(tables: list[pd.DataFrame], jobs: list[dict], configs: dict[int, dict]) -> dict[str, dict]:
+    """Each swept value as a column of jobs.csv and of the collected table, so tables, labels and legends
+    say what was swept ("DL zeros (learner.alpha=0.3)"); the swept values."""
     swept = swept_values(configs)
     for row in jobs:
         row.update({k: values.get(row["job"]) for k, values in swept.items()})
@@ -170,37 +221,57 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
         for k, values in swept.items():
             if k not in df.columns:
                 df[k] = values.get(job)
-    jobs_df = pd.DataFrame(jobs)
-    columns.check(jobs_df.columns, "jobs")
-    if len(jobs_df):
-        atomic_write_text(sweep_dir / "jobs.csv", jobs_df.to_csv(index=False))
-    failed = [f"{r['job']}: {r['status']}: {r['error']}" for r in jobs if r["status"] != "ok"]
-    summary: dict[str, Any] = {"sweep_dir": str(sweep_dir), "jobs": len(jobs), "ok": len(jobs) - len(failed),
-                               "failed": failed}
-    if into is not None:
-        into.clear()
-        into.update(summary)
-    if not tables:  # nothing ok: no stale sweep table of an earlier collection may stay behind
-        for name in SWEEP_TABLES:  # checked above: written by a collection
-            (sweep_dir / name).unlink(missing_ok=True)
-    if tables:
-        episodes = concat_categories(tables)
-        tables.clear()  # the rows are held once from here on
-        for c in columns.CATEGORIES:  # a closed set in a job's table, text in the sweep's
-            episodes[c] = episodes[c].astype(str)
-        columns.check(episodes.columns, "sweep")
-        save_table(sweep_dir / "episodes.parquet", episodes, {"collected": True}, csv=csv)
-        if not csv:  # an earlier collection's text table would no longer be this one (checked above: ours)
-            (sweep_dir / "episodes.csv").unlink(missing_ok=True)
-        summary["rows"] = len(episodes)
-        from .report import report
+    return swept
 
-        families = {r["job"]: r["family"] for r in jobs if r["status"] == "ok" and r.get("family")}
-        report(episodes, sweep_dir, figures=figures, families=families)  # Table 2 and the summary even without figures
-    if "objective" in jobs_df:
-        write_study(sweep_dir, jobs_df, list(swept), episodes if summary.get("rows") else None)
-    log.info("collected %s: %d jobs ok, %d failed or unfinished", sweep_dir, summary["ok"], len(failed))
-    return summary
+
+def write_tables(sweep_dir: Path, episodes: pd.DataFrame, jobs: list[dict], figures: bool, csv: bool) -> None:
+    """The collected table (and its text copy when asked), then the report drawn from it."""
+    for c in columns.CATEGORIES:  # a closed set in a job's table, text in the sweep's
+        episodes[c] = episodes[c].astype(str)
+    columns.check(episodes.columns, "sweep")
+    save_table(sweep_dir / "episodes.parquet", episodes, {"collected": True}, csv=csv)
+    from .report import report
+
+    families = {r["job"]: r["family"] for r in jobs if r["status"] == "ok" and r.get("family")}
+    report(episodes, sweep_dir, figures=figures, families=families)  # Table 2 and the summary even without figures
+
+
+def _files(sweep_dir: Path) -> dict[str, tuple]:
+    """The sweep folder's own files (not its jobs'), each with what changes when it is written again."""
+    out = {}
+    for p in sweep_dir.iterdir():
+        if p.is_file() and not p.name.startswith("."):
+            st = p.stat()
+            out[p.name] = (st.st_ino, st.st_mtime_ns, st.st_size)
+    return out
+
+
+def clear_collection(sweep_dir: Path) -> None:
+    """Remove the previous collection's files (its manifest first, then what it lists) and the temp files
+    of killed writes (``results.atomic_writer``'s ``.NAME.XXXX.tmp``), so nothing of it mixes with this one.
+    Without a manifest (a collection before manifests, or one killed early) the tables are removed: the
+    collection writes them again."""
+    manifest = sweep_dir / MANIFEST
+    try:
+        listed = json.loads(manifest.read_text()).get("files") or {}
+    except (OSError, ValueError, AttributeError):
+        listed = {}
+    manifest.unlink(missing_ok=True)
+    for name in [*listed, *SWEEP_TABLES]:
+        if "/" not in name and name not in ("multirun.yaml", MANIFEST):
+            (sweep_dir / name).unlink(missing_ok=True)
+    for tmp in sweep_dir.glob(".*.tmp*"):
+        if tmp.is_file():
+            tmp.unlink(missing_ok=True)
+
+
+def write_manifest(sweep_dir: Path, before: dict[str, tuple], jobs: list[dict]) -> None:
+    """``collection.json``, last: every file this collection wrote (size, sha256) and the jobs they describe."""
+    now = _files(sweep_dir)
+    written = sorted(n for n, stamp in now.items() if before.get(n) != stamp and n != MANIFEST)
+    atomic_write_text(sweep_dir / MANIFEST, json.dumps({
+        "status": "complete", "jobs": [r["job"] for r in jobs], "ok": [r["job"] for r in jobs if r["status"] == "ok"],
+        "files": {n: file_digest(sweep_dir / n) for n in written}}, indent=1, sort_keys=True) + "\n")
 
 
 def write_study(sweep_dir: Path, jobs: pd.DataFrame, swept: list[str], episodes: pd.DataFrame | None) -> None:

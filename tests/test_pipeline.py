@@ -139,3 +139,37 @@ def test_a_method_sets_its_plugins_and_learning_noise(compose_config, method, no
     assert (cfg.learner.name, cfg.q_init.name, cfg.transfer.name, cfg.source.name) == plugins
     assert cfg.simulator.noise == noise
     assert cfg.learner.gamma == 0.995  # the profile still applies under the method
+
+
+@pytest.mark.slow
+def test_a_collection_lists_what_it_wrote_and_a_failed_one_leaves_nothing_stale(sweep, tmp_path, monkeypatch):
+    import json
+    import shutil
+
+    import dribble.report
+    from dribble.collect import MANIFEST, collect
+    from dribble.results import file_digest
+
+    copy = tmp_path / "sweep"
+    shutil.copytree(sweep, copy)
+    manifest = json.loads((copy / MANIFEST).read_text())
+    assert manifest["status"] == "complete" and manifest["ok"] == manifest["jobs"] == list(range(7))
+    assert {"jobs.csv", "episodes.parquet", "summary.md", "table2.csv", "claims.csv"} <= set(manifest["files"])
+    assert all(file_digest(copy / n) == d for n, d in manifest["files"].items())
+    (copy / ".summary.md.abc123.tmp").write_text("half a file")  # a write killed before its rename
+
+    def broken(*args, **kwargs):
+        raise OSError(28, "No space left on device", str(copy / "summary.md"))
+
+    monkeypatch.setattr(dribble.report, "report", broken)
+    with pytest.raises(OSError):
+        collect(copy, figures=False)
+    assert json.loads((copy / MANIFEST).read_text())["status"] == "writing"  # says it is not a whole collection
+    left = {p.name for p in copy.iterdir() if p.is_file()}
+    assert not left & {"summary.md", "claims.csv", "table2.csv", ".summary.md.abc123.tmp"}  # nothing of before
+    monkeypatch.undo()
+    collect(copy, figures=False)
+    again = json.loads((copy / MANIFEST).read_text())
+    assert again["status"] == "complete" and set(again["files"]) == set(manifest["files"]) - {
+        n for n in manifest["files"] if n.endswith((".png", ".pdf"))}  # figures=false draws none
+    assert not any(n.endswith((".png", ".pdf")) for n in {p.name for p in copy.iterdir()})
