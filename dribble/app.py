@@ -123,8 +123,12 @@ def _locked_task(cfg: DictConfig, job_dir: Path, job_num, multirun: bool, overri
         return _returned(cfg, record)
     except Exception as e:  # recorded, so the sweep goes on and collection sees it
         message = str(e) if isinstance(e, ConfigError) else f"{type(e).__name__}: {summarize(e)}"
-        write_json(job_dir / "job.json", {"status": "failed", "error": message,
-                                          "traceback": traceback.format_exc(), "overrides": overrides})
+        try:
+            write_json(job_dir / "job.json", {"status": "failed", "error": message,
+                                              "traceback": traceback.format_exc(), "overrides": overrides})
+        except OSError as unwritten:  # a full disk: the job's own error is the one to report, not this one
+            log.error("the failure record could not be written (%s: %s)", unwritten.strerror or unwritten,
+                      unwritten.filename)
         log.error("job failed: %s", message)
         if _full_error():
             raise

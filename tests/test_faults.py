@@ -222,3 +222,21 @@ def test_job_records_mark_completeness_last(compose_config, tmp_path, monkeypatc
         Job(cfg, tmp_path).run()
     assert not (tmp_path / "job.json").exists()
     assert completed(cfg, tmp_path) is None
+
+
+def test_a_full_disk_reports_the_jobs_first_error_not_the_failure_records(compose_config, tmp_path, monkeypatch):
+    import errno
+
+    import dribble.job_table
+    import dribble.results
+    from dribble.app import _locked_task
+
+    def full(path, *args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(dribble.job_table, "save_table", full)  # the job's table cannot be written...
+    monkeypatch.setattr(dribble.results, "write_json", full)  # ...nor its failure record
+    cfg = compose_config("learner.episodes=5", "runs=1", "store=null", "figures=false")
+    out = _locked_task(cfg, tmp_path, 0, True, [])
+    assert out["status"] == "failed"
+    assert out["error"] == f"OSError: [Errno 28] No space left on device: '{tmp_path / 'episodes.parquet'}'"
