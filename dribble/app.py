@@ -24,7 +24,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.core.utils import JobReturn, JobStatus
 from hydra.experimental.callback import Callback
 from hydra.types import RunMode
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from . import registry
 from .config import ConfigError, error_line, summarize
@@ -147,8 +147,8 @@ def _returned(cfg: DictConfig, record: dict):
     return math.inf if value is None else float(value)
 
 
-def sweep_size(config: DictConfig) -> int | None:
-    """How many jobs the basic sweeper makes of this sweep (None for other sweepers)."""
+def sweep_jobs(config: DictConfig) -> list[list[str]] | None:
+    """Each job's overrides, as the basic sweeper makes them (None for other sweepers)."""
     if config.hydra.sweeper.get("_target_") != BASIC_SWEEPER:
         return None
     from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
@@ -157,9 +157,44 @@ def sweep_size(config: DictConfig) -> int | None:
     params = [f"{k}={v}" for k, v in (config.hydra.sweeper.get("params") or {}).items()]
     try:
         overrides = OverridesParser.create().parse_overrides(params + list(config.hydra.overrides.task))
-        return sum(len(batch) for batch in BasicSweeper.split_arguments(overrides, None))
-    except Exception:  # e.g. a glob() sweep, which needs the config loader: count unknown
+        return [list(job) for batch in BasicSweeper.split_arguments(overrides, None) for job in batch]
+    except Exception:  # e.g. a glob() sweep, which needs the config loader: unknown
         return None
+
+
+def sweep_size(config: DictConfig) -> int | None:
+    """How many jobs the basic sweeper makes of this sweep (None for other sweepers)."""
+    jobs = sweep_jobs(config)
+    return None if jobs is None else len(jobs)
+
+
+def check_sweep(config: DictConfig) -> None:
+    """Every job's own values and plugin configs checked before the first job trains: a domain error in
+    job 9 is found now, not after jobs 0-8 have run. One line naming the job and its overrides, exit 1."""
+    from hydra.core.global_hydra import GlobalHydra
+
+    from .job_checks import check_top_level
+    from .runner import plugin_config
+
+    jobs = sweep_jobs(config)
+    if not jobs or len(jobs) < 2 or not GlobalHydra.instance().is_initialized():
+        return
+    loader = GlobalHydra.instance().hydra.config_loader
+    for num, overrides in enumerate(jobs):
+        try:
+            cfg = loader.load_sweep_config(config, overrides)
+            with open_dict(cfg):
+                del cfg["hydra"]
+            check_top_level(cfg)
+            for kind in registry.KINDS:
+                plugin_config(kind, cfg[kind])
+        except ConfigError as e:
+            swept = [o for o in overrides if not all(o in other for other in jobs)]  # what tells this job apart
+            print(f"dribble: error: job {num} ({' '.join(swept or overrides)}): {e}; no job of the sweep was run",
+                  file=sys.stderr)
+            raise SystemExit(1) from None
+        except Exception:  # composing it fails the same way when the job runs, with Hydra's own message
+            return
 
 
 def job_status(job_return: JobReturn) -> str:
@@ -184,6 +219,7 @@ class SweepProgress(Callback):
     """
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        check_sweep(config)
         self.launcher_pid, self.total = os.getpid(), sweep_size(config)
         self.done = self.failed = 0
 

@@ -17,7 +17,7 @@ from .results import file_digest, read_json
 from .store import fingerprint, job_key
 
 
-RESULT_FILES = ("job.json", "episodes.parquet", "learning_curve.png")
+RESULT_FILES = ("job.json", "episodes.parquet", "learning_curve.png", "episodes.csv")  # episodes.csv: logger=csv
 
 
 def clear_results(job_dir: Path) -> None:

@@ -1,5 +1,6 @@
-"""Experiment trackers for a job's per-episode results: ``logger=csv`` (the tables alone, the default),
-``logger=tensorboard`` and ``logger=mlflow``.
+"""Experiment trackers for a job's per-episode results: ``logger=none`` (the tables alone, the default),
+``logger=csv`` (also the job's table as text, ``JOB_DIR/episodes.csv``), ``logger=tensorboard`` and
+``logger=mlflow``.
 
 A logger is handed each run's per-episode table once the run is done (and the test protocol's
 once it is done), never a step: the compiled episodes run exactly as without it. Writers:
@@ -37,25 +38,42 @@ from .locks import waiting
 
 MEASURES = tuple(c.name for c in columns.MEASURE_COLUMNS.values()  # every float measure of an episode
                  if c.dtype == "float64")
-LOGGERS = ("csv", "tensorboard", "mlflow")
+LOGGERS = ("none", "csv", "tensorboard", "mlflow")
 
 
 @dataclass
 class LoggerConfig:
     """``logger``: which tracker a job also writes to (the tables are always written)."""
 
-    name: str = "csv"  # csv | tensorboard | mlflow
+    name: str = "none"  # none | csv | tensorboard | mlflow
     dir: Any = None  # where the tracker writes; null: the job's folder (tensorboard), the sweep's (mlflow)
 
 
 class Logger:
-    """The csv logger: the job's tables are its record; nothing more is written."""
+    """No tracker (``logger=none``): the job's tables are its record; nothing more is written."""
 
     def log_run(self, table: pd.DataFrame, schedule: dict[str, np.ndarray] | None = None) -> None:
         """One run's (or one test's) per-episode rows: columns run, phase, episode and :data:`MEASURES`."""
 
     def finish(self, record: dict, files: list[Path]) -> None:
         """The job is written: its record and the files it wrote."""
+
+
+class CSVLogger(Logger):
+    """``logger=csv``: the job's episodes table also as text, ``episodes.csv`` beside ``episodes.parquet``
+    (one row per run, phase and episode; the columns of :mod:`dribble.columns`)."""
+
+    def __init__(self, job_dir: Path):
+        self.path = Path(job_dir) / "episodes.csv"
+
+    def finish(self, record, files):
+        from .results import atomic_writer, load_table
+
+        table = next((f for f in files if Path(f).name == "episodes.parquet"), None)
+        if table is None:
+            return
+        with atomic_writer(self.path) as f:
+            f.write(load_table(table).to_csv(index=False).encode())
 
 
 class TensorBoardLogger(Logger):
@@ -378,12 +396,14 @@ def make_logger(cfg, job_dir: Path, sweep_dir: Path | None) -> Logger:
     """The job's logger from its ``logger`` config (checked: an unknown name is one line)."""
     from omegaconf import OmegaConf
 
-    node = cfg.get("logger") or {"name": "csv"}
-    name = node.get("name", "csv")
+    node = cfg.get("logger") or {"name": "none"}
+    name = node.get("name", "none")
     if name not in LOGGERS:
         raise ConfigError("logger.name", name, f"one of {', '.join(LOGGERS)}")
-    if name == "csv":
+    if name == "none":
         return Logger()
+    if name == "csv":
+        return CSVLogger(job_dir)
     plain = OmegaConf.to_container(cfg, resolve=False)
     if name == "tensorboard":
         return TensorBoardLogger(plain, job_dir, node.get("dir"))

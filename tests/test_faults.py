@@ -80,23 +80,28 @@ def test_a_killed_sweep_resumes_to_the_table_of_an_uninterrupted_one(tmp_path, n
 @pytest.mark.slow
 @pytest.mark.parametrize("name", [launcher("basic"), launcher("joblib")])
 def test_a_failing_job_is_recorded_and_named_and_the_others_are_collected(tmp_path, name):
+    """A job that fails as it starts (its policy file is missing: checked by the job, not by the sweep's
+    first check of every config) is recorded; the others run and are collected."""
     sweep_dir = tmp_path / "sweep"
-    out = run_sweep(sweep_dir, ["learner.alpha=0.5,7", "learner.episodes=40", "runs=2", *LAUNCHERS[name], PROGRESS],
+    missing = tmp_path / "no_such_policy.npz"
+    out = run_sweep(sweep_dir, [f"evaluate.policy=null,{missing}", "evaluate.enabled=true", "evaluate.episodes=5",
+                                "evaluate.window=[1,5]", "learner.episodes=40", "runs=2", *LAUNCHERS[name], PROGRESS],
                     ok=False)
     assert out.returncode == 1, out.stdout + out.stderr
-    assert "dribble: failed jobs:\n  1: failed: learner.alpha=7.0: expected a number in (0, 1]" in out.stderr
+    error = (f"evaluate.policy='{missing}': expected a policy file (policies/run_R.npz of a job, or one written by "
+             "dribble-import); there is no such file")
+    assert f"dribble: failed jobs:\n  1: failed: {error}" in out.stderr
     if name == "basic":
-        assert "job 1: failed: learner.alpha=7.0: expected a number in (0, 1] | sweep: 2 done, 1 failed, 0 remaining" \
-            in out.stdout + out.stderr
+        assert f"job 1: failed: {error} | sweep: 2 done, 1 failed, 0 remaining" in out.stdout + out.stderr
 
     record = read_json(sweep_dir / "1" / "job.json")
-    assert record["status"] == "failed" and record["error"] == "learner.alpha=7.0: expected a number in (0, 1]"
-    assert "learner.alpha=7" in record["overrides"]
+    assert record["status"] == "failed" and record["error"] == error
+    assert f"evaluate.policy={missing}" in record["overrides"]
     jobs = pd.read_csv(sweep_dir / "jobs.csv")
     assert jobs["status"].tolist() == ["ok", "failed"]
     assert jobs.loc[1, "error"] == record["error"]
     episodes = load_table(sweep_dir / "episodes.parquet")
-    assert set(episodes["job"]) == {0} and len(episodes) == 2 * 40
+    assert set(episodes["job"]) == {0} and (episodes["phase"] == "train").sum() == 2 * 40
 
 
 FAILING_PLUGIN = '''

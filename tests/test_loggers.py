@@ -280,4 +280,18 @@ def test_an_unknown_logger_is_one_line(tmp_path):
     proc = subprocess.run([str(exe), "logger=nosuch", "learner.episodes=2", "runs=1", "store=null"], cwd=tmp_path,
                           env=env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1, proc.stderr
-    assert proc.stderr.strip().splitlines()[-1] == "dribble: error: logger='nosuch': expected one of csv, mlflow, tensorboard"
+    assert proc.stderr.strip().splitlines()[-1] == "dribble: error: logger='nosuch': expected one of csv, mlflow, none, tensorboard"
+
+
+def test_logger_csv_writes_the_jobs_table_as_text_and_none_writes_nothing(compose_config, tmp_path):
+    from dribble.job import Job
+    from dribble.results import load_table
+
+    cfg = compose_config("learner.episodes=4", "runs=2", "store=null", "figures=false", "logger=csv")
+    Job(cfg, tmp_path / "csv").run()
+    text = pd.read_csv(tmp_path / "csv" / "episodes.csv")
+    table = load_table(tmp_path / "csv" / "episodes.parquet")
+    assert list(text.columns) == list(table.columns) and len(text) == len(table) == 8
+    assert text["t_dp"].tolist() == table["t_dp"].tolist()
+    Job(compose_config("learner.episodes=4", "runs=2", "store=null", "figures=false"), tmp_path / "csv").run()
+    assert not (tmp_path / "csv" / "episodes.csv").exists()  # the default (none) writes no tracker; redone: cleared

@@ -7,6 +7,7 @@ import yaml
 
 from dribble.config import ConfigError
 from dribble.job import Job
+from dribble.objective import objective
 
 from test_pipeline import dribble  # the tests folder is on sys.path
 from test_report import rows
@@ -16,7 +17,7 @@ def test_the_table2_row_objective_is_the_distance_from_the_row(compose_config, t
     job = Job(compose_config("method=slow_source", "evaluate.enabled=true", "objective.name=table2_row",
                              "store=null"), tmp_path)
     test = rows("Slow source", 0, phase="test", runs=1, episodes=100, t_dp=lambda r, e: 90.0, pct=lambda r, e: 1.56)
-    assert job.objective(test) == pytest.approx(abs(90.0 - 93.38) / 93.38 + abs(1.56 - 0.56) / 100)
+    assert objective(job.cfg, job.plugins, test) == pytest.approx(abs(90.0 - 93.38) / 93.38 + abs(1.56 - 0.56) / 100)
 
 
 @pytest.mark.parametrize("overrides, key", [

@@ -243,3 +243,15 @@ def test_float_fields_without_a_check_must_be_finite():
     cfg.state.rho = Grid(0.0, float("nan"), 13)
     with pytest.raises(ConfigError, match=r"^learner\.state\.rho\.max=nan: expected a finite number$"):
         validate(cfg, "learner")
+
+
+@pytest.mark.slow
+def test_a_sweep_checks_every_jobs_config_before_the_first_job_trains(tmp_path):
+    """A domain error in the sweep's last job stops it before job 0 has trained, naming the job."""
+    sweep = tmp_path / "sweep"
+    out = subprocess.run(dribble_command() + ["-m", *QUICK, "learner.alpha=0.1,0.2,-3", f"hydra.sweep.dir={sweep}"],
+                         cwd=tmp_path, stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=300)
+    line = error_of(out)
+    assert line.startswith("job 2 (learner.alpha=-3): ") and "learner.alpha=-3.0: expected a number in (0, 1]" in line
+    assert line.endswith("no job of the sweep was run")
+    assert not [p for p in sweep.iterdir() if p.is_dir()]  # no job folder at all

@@ -1,7 +1,7 @@
 # dribble's main config. Any value can be overridden on the command line:
 #   dribble q_init=optimistic learner.episodes=2000 simulator.noise=0.05
 # Groups (each option is a registered plugin; `dribble-plugins` lists them with their fields):
-#   simulator, learner, q_init, transfer, source, profile (original | paper), logger (csv | tensorboard |
+#   simulator, learner, q_init, transfer, source, profile (original | paper), logger (none | csv | tensorboard |
 #   mlflow), method (a method of the paper: dl_zeros, nash_optimistic, ...), experiment (a sweep of the
 #   paper: exp1_dl, ..., table2, paper; tune_slow_source, an Optuna search).
 defaults:
@@ -13,7 +13,7 @@ defaults:
   - transfer: none
   - source: best
   - profile: original
-  - logger: csv
+  - logger: none
   - method: null
   - experiment: null
 

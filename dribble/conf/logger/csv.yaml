@@ -1,3 +1,3 @@
-# The job's tables (episodes.parquet, job.json) are its record; no tracker is written.
+# The job's table also as text: episodes.csv in the job folder, one row per run, phase and episode.
 name: csv
 dir: null
