@@ -73,7 +73,10 @@ def task(cfg: DictConfig) -> dict:
     """
     from .locks import locked
 
+    from .watchdog import watch_launcher
+
     _single_threaded()
+    watch_launcher()  # a launcher's worker stops when its launcher dies
     registry.load_plugins()  # discovery is per process: also inside launcher worker processes
     _log_threads()
     hc = HydraConfig.get()
@@ -219,7 +222,10 @@ class SweepProgress(Callback):
     """
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        from .watchdog import mark_launcher
+
         check_sweep(config)
+        mark_launcher()  # before the launcher starts any worker
         self.launcher_pid, self.total = os.getpid(), sweep_size(config)
         self.done = self.failed = 0
 

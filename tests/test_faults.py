@@ -245,3 +245,54 @@ def test_a_full_disk_reports_the_jobs_first_error_not_the_failure_records(compos
     out = _locked_task(cfg, tmp_path, 0, True, [])
     assert out["status"] == "failed"
     assert out["error"] == f"OSError: [Errno 28] No space left on device: '{tmp_path / 'episodes.parquet'}'"
+
+
+def children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+@pytest.mark.slow
+def test_workers_stop_when_their_launcher_is_killed_and_the_rerun_resumes(tmp_path):
+    from dribble.watchdog import alive
+
+    sweep_dir = tmp_path / "sweep"
+    sweep_dir.parent.mkdir(exist_ok=True)
+    args = SLOW_SWEEP + ["learner.episodes=300"] + LAUNCHERS["joblib"] + ["store=null"]
+    proc = subprocess.Popen(sweep_command(sweep_dir, args), cwd=tmp_path, stdin=subprocess.DEVNULL,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and proc.poll() is None:  # both jobs training
+            if len([d for d in sweep_dir.glob("[0-9]*") if any(d.glob("policies/run_*.npz"))]) == 2:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the sweep ended before its launcher could be killed"
+        workers = [p for p in children(proc.pid) if "loky" in Path(f"/proc/{p}/cmdline").read_text()]
+        assert workers, "no worker process found"
+        proc.kill()  # the launcher alone, as the OOM killer would
+        proc.wait()
+        deadline = time.monotonic() + 15
+        while time.monotonic() < deadline and any(alive(p) for p in workers):
+            time.sleep(0.1)
+        assert not any(alive(p) for p in workers), "a worker outlived its launcher"
+    finally:
+        for p in [proc.pid, *workers]:
+            try:
+                os.kill(p, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+    assert not (sweep_dir / "0" / "job.json").exists() and not (sweep_dir / "1" / "job.json").exists()
+    out = subprocess.run(sweep_command(sweep_dir, args), cwd=tmp_path, capture_output=True, text=True, timeout=600,
+                         stdin=subprocess.DEVNULL)
+    assert out.returncode == 0, out.stdout + out.stderr  # no lock held by an orphan
+    assert pd.read_csv(sweep_dir / "jobs.csv")["status"].tolist() == ["ok", "ok"]
