@@ -28,10 +28,20 @@ The hook contract (each a method of the Python objects, an overload for the reco
 - ``agents_end(agents, obs, r, terminated, eps, beta, learn, rng)`` -> ``bad``: the last update.
 
 ``bad`` is 0, or 1 + the index of the agent whose update went non-finite: the episode stops there.
+
+The agents in turn reach a transfer and a source through two more stubs, resolved the same way on
+the type of the plugin's ``kernel_spec()`` record, so a plugin package can compile its own:
+
+- ``transfer_select(transfer, q, n, src, eps, beta, first, rng)`` -> the action index among the first
+  ``n`` of ``q`` (``Transfer.select``'s arguments, with ``n`` as the row may be longer);
+- ``source_speeds(source, obs, out)``: the source's speeds at ``obs`` into ``out`` (``Source.speeds``).
+
+An overload claims its record with :func:`is_record`.
 """
 from __future__ import annotations
 
 import numpy as np
+from numba import types
 from numba.extending import register_jitable
 
 from .interfaces import TERMINATIONS
@@ -62,6 +72,19 @@ def agents_step(agents, obs, r, eps, beta, learn, rng, speeds):
 
 def agents_end(agents, obs, r, terminated, eps, beta, learn, rng):
     return agents.end(obs, r, terminated, eps, beta, learn, rng)
+
+
+def transfer_select(transfer, q, n, src, eps, beta, first, rng):
+    return transfer.select(q[:n], src, eps, beta, first, rng)
+
+
+def source_speeds(source, obs, out):
+    out[:] = source.speeds(obs)
+
+
+def is_record(numba_type, record_class) -> bool:
+    """Whether ``numba_type`` is numba's type of a ``record_class`` value: the test of an overload."""
+    return isinstance(numba_type, types.BaseNamedTuple) and numba_type.instance_class is record_class
 
 
 # -- the episode -------------------------------------------------------------------------------

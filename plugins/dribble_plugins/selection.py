@@ -1,14 +1,17 @@
 """Action selection of one agent: eps-greedy, CoSh and NASh (MODEL.md, Transfer).
 
 ``register_jitable``: plain Python on the reference path, compiled inline on the fast path.
-The transfer spec is the named record :class:`TransferSpec`.
+The transfer spec is the named record :class:`TransferSpec`; the kernels reach :func:`select`
+through ``dribble.protocol.transfer_select``.
 """
 from __future__ import annotations
 
 import math
 from typing import NamedTuple
 
-from numba.extending import register_jitable
+from numba.extending import overload, register_jitable
+
+from dribble import protocol
 
 NONE, COSH, NASH = 0, 1, 2
 PERTURB, SOFTMAX = 0, 1
@@ -91,3 +94,9 @@ def select(t, q, n, src, eps, beta, first, rng):
     if t.own_branch == GAUSSIAN:  # the own branch explores around the greedy action
         return round_index(greedy(q, n) + beta * rng.standard_normal(), n)
     return eps_greedy(q, n, eps, rng)
+
+
+@overload(protocol.transfer_select)
+def _transfer_select(t, q, n, src, eps, beta, first, rng):
+    if protocol.is_record(t, TransferSpec):
+        return select

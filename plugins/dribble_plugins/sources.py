@@ -5,7 +5,8 @@
     vtheta = k_gamma * gamma + k_phi_theta * phi
 
 rho in mm, angles in degrees; the learner clips the speeds to its action range and maps them to
-the nearest action index. The spec is the named record :class:`LinearSpec`.
+the nearest action index. The spec is the named record :class:`LinearSpec`; the kernels reach
+:func:`linear_speeds` through ``dribble.protocol.source_speeds``.
 """
 from __future__ import annotations
 
@@ -14,8 +15,9 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numba.extending import register_jitable
+from numba.extending import overload, register_jitable
 
+from dribble import protocol
 from dribble.config import PluginConfig, field, finite
 from dribble.interfaces import Source
 from dribble.registry import register
@@ -40,6 +42,12 @@ def linear_speeds(s, obs, out):
     out[0] = s.k_rho * obs[0] * c
     out[1] = s.k_phi_y * obs[2]
     out[2] = s.k_gamma * obs[1] + s.k_phi_theta * obs[2]
+
+
+@overload(protocol.source_speeds)
+def _source_speeds(s, obs, out):
+    if protocol.is_record(s, LinearSpec):
+        return linear_speeds
 
 
 @register_jitable

@@ -14,7 +14,6 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import types
 from numba.extending import overload, register_jitable
 
 from dribble import protocol
@@ -310,17 +309,13 @@ def episode_step(world, rng, speeds, steps, obs, r):
     return code, fault, terminated, truncated
 
 
-def _is_world(world) -> bool:
-    return isinstance(world, types.BaseNamedTuple) and world.instance_class is World
-
-
 @overload(protocol.world_reset, jit_options={"_nrt": False})
 def _world_reset(world, rng, obs):
-    if _is_world(world):
+    if protocol.is_record(world, World):
         return episode_reset
 
 
 @overload(protocol.world_step, jit_options={"_nrt": False})
 def _world_step(world, rng, speeds, steps, obs, r):
-    if _is_world(world):
+    if protocol.is_record(world, World):
         return episode_step

@@ -14,14 +14,14 @@ a dict, this kernel in the sparse list of :mod:`..sarsa`, with the same cutoff.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, types
+from numba import njit
 from numba.extending import overload, register_jitable
 
 from dribble import protocol
 
-from ... import sources
+from ... import sources  # noqa: F401  (its overload of protocol.source_speeds, for the built-in sources)
 from ...kernel_cache import drop_stale_cache
-from ...selection import round_index, select
+from ...selection import round_index
 from .. import features as feat
 from .. import sarsa
 from .spec import Agents
@@ -39,12 +39,12 @@ def choose(A, obs, eps, beta, first, rng, s):
     src = -1
     if A.use_source:
         v3, ind = A.work, A.ind  # the record's working rows (no allocation here)
-        sources.linear_speeds(A.source, obs, v3)
+        protocol.source_speeds(A.source, obs, v3)
         for i in range(3):
             v = min(max(v3[i], A.lo[i]), A.hi[i])
             ind[i] = round_index((v - A.lo[i]) / A.step[i], nact[i])
         src = (ind[0] * nact[1] + ind[1]) * nact[2] + ind[2]
-    a = select(A.transfer, A.q, n_joint, src, eps, beta, first, rng)
+    a = protocol.transfer_select(A.transfer, A.q, n_joint, src, eps, beta, first, rng)
     A.speeds[s, 0] = A.grids[0, a // (nact[1] * nact[2])]
     A.speeds[s, 1] = A.grids[1, (a // nact[2]) % nact[1]]
     A.speeds[s, 2] = A.grids[2, a % nact[2]]
@@ -105,25 +105,21 @@ def end(A, obs, r, terminated, eps, beta, learn, rng):
     return update(A, r, bootstrap, cur, nxt)
 
 
-def _is_agents(a) -> bool:
-    return isinstance(a, types.BaseNamedTuple) and a.instance_class is Agents
-
-
 @overload(protocol.agents_begin, jit_options={"_nrt": False})
 def _begin(A, obs, eps, beta, learn, rng, speeds):
-    if _is_agents(A):
+    if protocol.is_record(A, Agents):
         return begin
 
 
 @overload(protocol.agents_step, jit_options={"_nrt": False})
 def _step(A, obs, r, eps, beta, learn, rng, speeds):
-    if _is_agents(A):
+    if protocol.is_record(A, Agents):
         return step
 
 
 @overload(protocol.agents_end, jit_options={"_nrt": False})
 def _end(A, obs, r, terminated, eps, beta, learn, rng):
-    if _is_agents(A):
+    if protocol.is_record(A, Agents):
         return end
 
 

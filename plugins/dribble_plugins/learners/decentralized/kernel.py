@@ -19,14 +19,14 @@ both paths are bit-identical (``tests/test_fast_path.py``). Compilation is cache
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, types
+from numba import njit
 from numba.extending import overload, register_jitable
 
 from dribble import protocol
 
-from ... import sources
+from ... import sources  # noqa: F401  (its overload of protocol.source_speeds, for the built-in sources)
 from ...kernel_cache import drop_stale_cache
-from ...selection import round_index, select
+from ...selection import round_index
 from .. import features as feat
 from .. import sarsa
 from .spec import ALIGN, RL, SOURCE, Agents
@@ -45,7 +45,7 @@ def choose(fspec, W, sp, traces, grids, nact, lo, hi, step, drivers, rho_only, u
         src[j] = 0.0
         align[j] = 0.0
     if use_source:
-        sources.linear_speeds(sspec, obs, src)
+        protocol.source_speeds(sspec, obs, src)
     align_needed = False
     for i in range(3):
         if drivers[i] == ALIGN:
@@ -74,7 +74,7 @@ def choose(fspec, W, sp, traces, grids, nact, lo, hi, step, drivers, rho_only, u
             sarsa.lazy_q_values(W, traces, i, fidx[i], fval[i], fk[i], n, q[i])
         else:
             sarsa.q_values(W, i, fidx[i], fval[i], fk[i], n, q[i])
-        a = select(tspec, q[i], n, s_i, eps, beta, first, rng)
+        a = protocol.transfer_select(tspec, q[i], n, s_i, eps, beta, first, rng)
         acts[i] = a
         speeds[i] = grids[i, a]
 
@@ -160,25 +160,21 @@ def end(A, obs, r, terminated, eps, beta, learn, rng):
                   A.fk[cur], A.acts[nxt], A.q)
 
 
-def _is_agents(a) -> bool:
-    return isinstance(a, types.BaseNamedTuple) and a.instance_class is Agents
-
-
 @overload(protocol.agents_begin, jit_options={'_nrt': False})
 def _begin(A, obs, eps, beta, learn, rng, speeds):
-    if _is_agents(A):
+    if protocol.is_record(A, Agents):
         return begin
 
 
 @overload(protocol.agents_step, jit_options={'_nrt': False})
 def _step(A, obs, r, eps, beta, learn, rng, speeds):
-    if _is_agents(A):
+    if protocol.is_record(A, Agents):
         return step
 
 
 @overload(protocol.agents_end, jit_options={'_nrt': False})
 def _end(A, obs, r, terminated, eps, beta, learn, rng):
-    if _is_agents(A):
+    if protocol.is_record(A, Agents):
         return end
 
 
