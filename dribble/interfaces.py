@@ -1,8 +1,8 @@
 """The five plugin kinds. Each is a small abstract class; plugins implement it in plain Python.
 
 A plugin may also expose a ``kernel_spec()``: the named record (a ``typing.NamedTuple``) its
-compiled kernel runs on, or None. It is the only test for the fast path: a learner whose
-transfer and source (and simulator, for whole compiled episodes) have one runs compiled
+compiled kernel runs on, or None. :func:`has_kernel` is the one test for the fast path: a learner
+whose transfer and source (and simulator, for whole compiled episodes) have a kernel runs compiled
 (``Learner.compiled``); a plugin without one still works, driven step by step through these
 methods by the episode protocol (``dribble.protocol``).
 
@@ -30,17 +30,34 @@ FIELD_GEOMETRY = {"target": (8000.0, 0.0), "goal_x": 6000.0, "field_half_width":
 class Plugin:
     plugin_name = "?"  # set by ``registry.register``
     label: str | None = None  # how a method's name writes this plugin; None: its registered name
+    kernel_methods: tuple[str, ...] = ()  # the methods a kernel_spec() record stands for (has_kernel)
 
     def __init__(self, cfg: Any):
         self.cfg = cfg
 
     def kernel_spec(self) -> Any:
-        """The named record of the compiled fast path, or None (the step-by-step path only)."""
+        """The named record of the compiled fast path, or None (the step-by-step path only).
+        Read it only when :func:`has_kernel` says the record stands for this plugin."""
         return None
 
     def describe(self) -> dict[str, Any]:
         """What tables and reports need to know of this plugin: its name and its label."""
         return {"name": self.plugin_name, "label": self.plugin_name if self.label is None else self.label}
+
+
+def has_kernel(plugin: Plugin) -> bool:
+    """Whether ``plugin`` runs compiled: its ``kernel_spec()`` is a plugin's own (not the base class's
+    None) and is defined by a class that also defines, itself or above it, every method of
+    ``kernel_methods``, and it returns a record. A subclass that overrides one of those methods
+    (a simulator changing ``step``, a transfer its ``select``) has none: it runs as written."""
+    mro = type(plugin).__mro__
+    owner = next(c for c in mro if "kernel_spec" in vars(c))
+    if owner is Plugin:
+        return False
+    for method in plugin.kernel_methods:
+        if not issubclass(owner, next(c for c in mro if method in vars(c))):
+            return False
+    return plugin.kernel_spec() is not None
 
 
 class Simulator(Plugin, ABC):
@@ -51,6 +68,7 @@ class Simulator(Plugin, ABC):
     ``fault`` (ground-truth fault state, for %t_FS) and ``termination`` (a name in TERMINATIONS).
     """
 
+    kernel_methods = ("reset", "step")
     np_random: np.random.Generator
     dt: float = 0.2  # decision period Ts (s)
     report_speedup: float = 1.5  # t_DP = steps * dt / report_speedup
@@ -93,6 +111,7 @@ class Source(Plugin, ABC):
     ``default``: the source a transfer takes unless told otherwise, left out of a method's name."""
 
     default = False
+    kernel_methods = ("speeds",)
 
     def describe(self) -> dict[str, Any]:
         return {"name": self.plugin_name, "label": self.label or f"{self.plugin_name.capitalize()} source"}
@@ -105,6 +124,7 @@ class Transfer(Plugin, ABC):
     """How one agent picks its action index, given its Q row, the source's index and beta."""
 
     uses_source = True
+    kernel_methods = ("select",)
 
     @abstractmethod
     def select(

@@ -18,7 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from . import registry
 from .config import ConfigError, from_omegaconf, lookup, refuse_reserved_keys, summarize, validate
-from .interfaces import AGENTS, TERMINATIONS, Learner, QInit, Simulator, Source, Transfer
+from .interfaces import AGENTS, TERMINATIONS, Learner, QInit, Simulator, Source, Transfer, has_kernel
 from . import protocol
 from .protocol import BAD_AGENT, FAULTS, N_STATS, R_TH, R_X, R_Y, STEPS, TERM
 from .schedules import epsilon
@@ -117,26 +117,16 @@ def choose_engine(plugins: Plugins, engine: str):
     return fast
 
 
-def _has_kernel(plugin, method: str) -> bool:
-    """Whether ``plugin`` has a kernel spec that covers its ``method``: the class that defines the
-    method is the one that defines ``kernel_spec`` or above it (a subclass that overrides the method,
-    such as a simulator changing ``step``, runs in Python)."""
-    mro = type(plugin).__mro__
-    spec = next((c for c in mro if "kernel_spec" in vars(c)), None)
-    impl = next((c for c in mro if method in vars(c)), None)
-    return spec is not None and spec.__module__ != "dribble.interfaces" and impl is not None and issubclass(spec, impl)
-
-
 def no_kernel(plugins: Plugins) -> str:
     """Which plugin keeps a job off the compiled path, e.g. ``transfer 'ppr' has no kernel``."""
     learner = plugins.learner
     if type(learner).compiled is Learner.compiled:
         return f"learner {learner.plugin_name!r} has no compiled path"
-    if not _has_kernel(plugins.transfer, "select"):
+    if not has_kernel(plugins.transfer):
         return f"transfer {plugins.transfer.plugin_name!r} has no kernel"
-    if plugins.transfer.uses_source and not _has_kernel(plugins.source, "speeds"):
+    if plugins.transfer.uses_source and not has_kernel(plugins.source):
         return f"source {plugins.source.plugin_name!r} has no kernel"
-    if not _has_kernel(plugins.simulator, "step"):
+    if not has_kernel(plugins.simulator):
         return f"simulator {plugins.simulator.plugin_name!r} has no kernel"
     return f"learner {learner.plugin_name!r} has no compiled path for these plugins"
 
@@ -144,7 +134,7 @@ def no_kernel(plugins: Plugins) -> str:
 def engine_line(plugins: Plugins, engine: str, fast) -> str:
     """The path a job runs on and why, one line (logged once per job)."""
     if fast is not None:
-        if _has_kernel(plugins.simulator, "step"):
+        if has_kernel(plugins.simulator):
             return "engine: fast (compiled whole episodes)"
         return (f"engine: fast (compiled agents; simulator {plugins.simulator.plugin_name!r} has no kernel "
                 "and steps in Python)")

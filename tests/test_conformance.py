@@ -11,6 +11,7 @@ import pytest
 from hydra.core.config_store import ConfigStore
 
 from dribble import registry
+from dribble.interfaces import has_kernel
 from dribble.testing import LearnerTestSuite, SimulatorTestSuite, SourceTestSuite, TransferTestSuite
 from dribble_plugins.learners.decentralized import CompiledTrainer, StepTrainer
 from dribble_plugins.simulators.kinematic import KinematicConfig, KinematicSimulator
@@ -53,7 +54,7 @@ class TestPythonSimulator(SimulatorTestSuite):
 
     def test_the_compiled_path_is_the_step_by_step_one(self):
         p = self.build()
-        assert p.simulator.kernel_spec() is None and isinstance(p.learner.compiled(p.simulator), StepTrainer)
+        assert not has_kernel(p.simulator) and isinstance(p.learner.compiled(p.simulator), StepTrainer)
 
     def test_step_by_step_agrees_with_whole_compiled_episodes(self):
         step_by_step = self.run("fast")
@@ -117,4 +118,4 @@ class TestSlowSource(SourceTestSuite):
 
 def test_a_plain_python_transfer_is_run_step_by_step():
     p = type("T", (TransferTestSuite,), {"transfer": "ppr"})().build()
-    assert p.transfer.kernel_spec() is None and p.learner.compiled(p.simulator) is None
+    assert not has_kernel(p.transfer) and p.learner.compiled(p.simulator) is None

@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 
 from dribble.config import ConfigError
-from dribble.interfaces import Source
+from dribble.interfaces import Source, has_kernel
 from dribble.runner import build, choose_engine, engine_line, no_kernel
 from dribble_plugins.simulators.kinematic import KinematicSimulator
-from dribble_plugins.sources import LinearSource
+from dribble_plugins.sources import BestSource, LinearSource
+from dribble_plugins.transfers import CoSh
 
 
 class PlainSource(Source):
@@ -40,6 +41,36 @@ class Windy(KinematicSimulator):
 
     def step(self, speeds):
         return super().step(speeds)
+
+
+class Restart(KinematicSimulator):
+    def reset(self, *, seed=None):
+        return super().reset(seed=seed)
+
+
+class OwnSelect(CoSh):
+    def select(self, q, src, eps, beta, first, rng):
+        return super().select(q, src, eps, beta, first, rng)
+
+
+class Relabelled(BestSource):
+    label = "Relabelled source"  # its kernel methods untouched: still the built-in's kernel
+
+    def describe(self):
+        return super().describe()
+
+
+def test_has_kernel_is_the_one_test_of_the_fast_path(compose_config):
+    p = build(compose_config("transfer=cosh"))
+    assert all(map(has_kernel, (p.simulator, p.transfer, p.source)))  # the built-ins
+    assert not has_kernel(p.learner) and not has_kernel(p.q_init)  # kinds the kernels take no record of
+    assert not has_kernel(build(compose_config("transfer=ppr")).transfer)  # plain Python
+    assert not has_kernel(build(compose_config("simulator=physics")).simulator)
+    # a subclass overriding a method its base's record stands for runs as written; any other, compiled
+    for cls, base in [(Windy, p.simulator), (Restart, p.simulator), (OwnSelect, p.transfer), (TunedSource, p.source),
+                      (PlainSource, p.source)]:
+        assert not has_kernel(cls(base.cfg)), cls
+    assert has_kernel(Relabelled(p.source.cfg))
 
 
 def line(p, engine="auto") -> str:

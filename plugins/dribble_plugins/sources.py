@@ -86,9 +86,9 @@ class LinearSource(Source):
         self.s = LinearSpec(float(c.k_rho), 1.0 if c.vx_cos_gamma else 0.0, float(c.k_phi_y), float(c.k_gamma),
                             float(c.k_phi_theta))
 
-    def kernel_spec(self) -> LinearSpec | None:
-        """The compiled kernels' spec; None for a subclass with its own ``speeds`` (run step by step)."""
-        return self.s if type(self).speeds is LinearSource.speeds else None
+    def kernel_spec(self) -> LinearSpec:
+        """The compiled kernels' record (``dribble.interfaces.has_kernel`` says whether it stands for this source)."""
+        return self.s
 
     def speeds(self, obs):
         out = np.zeros(3)

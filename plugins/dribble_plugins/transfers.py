@@ -25,9 +25,9 @@ class _SpecTransfer(Transfer):
     def _own_branch(self) -> int:
         return sel.GAUSSIAN if getattr(self.cfg, "own_branch", "eps_greedy") == "gaussian" else sel.EPS_GREEDY
 
-    def kernel_spec(self) -> sel.TransferSpec | None:
-        """The compiled kernels' spec; None for a subclass with its own ``select`` (run step by step)."""
-        return self.t if type(self).select is _SpecTransfer.select else None
+    def kernel_spec(self) -> sel.TransferSpec:
+        """The compiled kernels' record (``dribble.interfaces.has_kernel`` says whether it stands for this transfer)."""
+        return self.t
 
     def select(self, q, src, eps, beta, first, rng):
         return sel.select(self.t, q, len(q), src, eps, beta, first, rng)

@@ -113,12 +113,9 @@ class KinematicSimulator(WorldSimulator):
     def __init__(self, cfg: KinematicConfig):
         super().__init__(cfg, params(cfg))
 
-    def kernel_spec(self) -> model.World | None:
-        """The compiled kernels' world: this simulator's parameters and state buffers. None for a
-        subclass that changes how the world moves (its own ``reset`` or ``step``): it runs step by step."""
-        cls = type(self)
-        if cls.reset is not KinematicSimulator.reset or cls.step is not KinematicSimulator.step:
-            return None
+    def kernel_spec(self) -> model.World:
+        """The compiled kernels' world: this simulator's parameters and state buffers (not for a
+        subclass with its own ``reset`` or ``step``: ``dribble.interfaces.has_kernel``)."""
         return model.World(self.p, self.world, self.geo)
 
     def reset(self, *, seed=None):

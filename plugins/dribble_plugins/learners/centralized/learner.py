@@ -33,7 +33,7 @@ import numpy as np
 
 from dribble import protocol
 from dribble.config import ConfigError
-from dribble.interfaces import Learner
+from dribble.interfaces import Learner, has_kernel
 from dribble.registry import register
 
 from ... import sources
@@ -207,12 +207,9 @@ class CompiledCentralized:
 
     @classmethod
     def build(cls, learner: CentralizedLearner, simulator) -> "CompiledCentralized | None":
-        """The fast path when the simulator, the transfer and (if used) the source have kernel specs."""
-        if simulator.kernel_spec() is None or learner.transfer.kernel_spec() is None:
-            return None
-        if learner.transfer.uses_source and learner.source.kernel_spec() is None:
-            return None
-        return cls(learner, simulator)
+        """The fast path when the simulator, the transfer and (if used) the source have kernels."""
+        plugins = [simulator, learner.transfer] + ([learner.source] if learner.transfer.uses_source else [])
+        return cls(learner, simulator) if all(map(has_kernel, plugins)) else None
 
     def begin_run(self) -> None:
         sarsa.reset_traces(self.traces)

@@ -8,8 +8,9 @@ sigmoid alignment controller.
 
 The Python methods here are the reference path: they drive the plugins step by step through
 their interfaces, with dense traces. ``compiled`` hands the same learner to its kernel
-(:mod:`.kernel`) when the transfer and the source (if used) have kernel specs: whole compiled
-episodes on a simulator with one, compiled agents stepping a simulator written in Python otherwise.
+(:mod:`.kernel`) when the transfer and the source (if used) have kernels
+(``dribble.interfaces.has_kernel``): whole compiled episodes on a simulator with one, compiled
+agents stepping a simulator written in Python otherwise.
 """
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ import numpy as np
 
 from dribble import protocol
 from dribble.config import field, one_of
-from dribble.interfaces import Learner
+from dribble.interfaces import Learner, has_kernel
 from dribble.registry import register
 
 from ... import sources
@@ -278,15 +279,11 @@ class CompiledTrainer:
 
     @staticmethod
     def build(learner: DecentralizedLearner, simulator) -> "CompiledTrainer | None":
-        """Whole compiled episodes when the simulator has a kernel spec; compiled agents stepping it
+        """Whole compiled episodes when the simulator has a kernel; compiled agents stepping it
         otherwise; None (the reference path) when the transfer or the source it uses has none."""
-        if learner.transfer.kernel_spec() is None:
+        if not has_kernel(learner.transfer) or (learner._needs_source and not has_kernel(learner.source)):
             return None
-        if learner._needs_source and learner.source.kernel_spec() is None:
-            return None
-        if simulator.kernel_spec() is not None:
-            return CompiledTrainer(learner, simulator)
-        return StepTrainer(learner, simulator)
+        return CompiledTrainer(learner, simulator) if has_kernel(simulator) else StepTrainer(learner, simulator)
 
     def begin_run(self) -> None:
         if self.traces is not None:
