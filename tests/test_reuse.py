@@ -168,6 +168,32 @@ def test_the_kernel_cache_digest_covers_the_whole_plugin_package(tmp_path, monke
     assert kernel_cache.kernel_digest(kernel) != changed  # a new module cannot be forgotten
 
 
+def test_the_kernel_cache_digest_covers_the_packages_of_the_records_compiled_in(tmp_path, monkeypatch):
+    """A third-party record brings its overloads into the kernel: its package counts, nested or not."""
+    import importlib
+
+    from numba import typeof
+
+    from dribble_plugins import kernel_cache
+    from dribble_plugins.learners.decentralized import kernel
+
+    package = tmp_path / "third_party_records"
+    package.mkdir()
+    (package / "__init__.py").write_text("from typing import NamedTuple\n\n\nclass Spec(NamedTuple):\n    x: float\n")
+    (package / "helpers.py").write_text("Y = 1.0\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    Spec = importlib.import_module("third_party_records").Spec
+    nested = typeof((1.0, Spec(1.0)))  # e.g. a learner's record holding a transfer's
+    assert kernel_cache.record_classes([nested]) == {Spec}
+    assert package.resolve() in kernel_cache.compiled_packages(kernel.__file__, [nested])
+    own = kernel_cache.kernel_digest(kernel.__file__)
+    digest = kernel_cache.kernel_digest(kernel.__file__, [nested])
+    assert digest != own
+    (package / "helpers.py").write_text("Y = 2.0\n")  # any module of the package, not only the record's
+    assert kernel_cache.kernel_digest(kernel.__file__, [nested]) not in (digest, own)
+    assert kernel_cache.kernel_digest(kernel.__file__) == own  # the built-in records' kernels stay cached
+
+
 # -- 3. a stored run must be the run of the slot it is found in -------------------------------------------------
 
 def test_a_foreign_store_entry_is_refused_and_retrained(compose_config, tmp_path, caplog):

@@ -20,14 +20,11 @@ from numba.extending import overload, register_jitable
 from dribble import protocol
 
 from ... import sources  # noqa: F401  (its overload of protocol.source_speeds, for the built-in sources)
-from ...kernel_cache import drop_stale_cache
+from ...kernel_cache import cached
 from ...selection import round_index
 from .. import features as feat
 from .. import sarsa
 from .spec import Agents
-
-drop_stale_cache(__file__)
-
 
 @register_jitable(_nrt=False)
 def choose(A, obs, eps, beta, first, rng, s):
@@ -123,6 +120,7 @@ def _end(A, obs, r, terminated, eps, beta, learn, rng):
         return end
 
 
+@cached
 @njit(cache=True)
 def run_chunk(world, world_rng, agents, agent_rng, eps, beta, learn_, out):
     """Whole episodes on a compiled world (``dribble.protocol.run_episodes``)."""

@@ -13,10 +13,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ...kernel_cache import cached
 from ...simulators import model
 from .. import features as feat
 
 
+@cached
 @njit(cache=True)
 def run_floor(world, rng, fspec, W, grids, n_actions, eps, alpha, gamma):
     """``len(eps)`` episodes; returns the number of steps."""
@@ -54,6 +56,7 @@ def run_floor(world, rng, fspec, W, grids, n_actions, eps, alpha, gamma):
     return total
 
 
+@cached
 @njit(cache=True)
 def _choose(W, i, s, n, eps, rng):
     if rng.random() < eps:

@@ -25,14 +25,11 @@ from numba.extending import overload, register_jitable
 from dribble import protocol
 
 from ... import sources  # noqa: F401  (its overload of protocol.source_speeds, for the built-in sources)
-from ...kernel_cache import drop_stale_cache
+from ...kernel_cache import cached
 from ...selection import round_index
 from .. import features as feat
 from .. import sarsa
 from .spec import ALIGN, RL, SOURCE, Agents
-
-drop_stale_cache(__file__)
-
 
 @register_jitable(_nrt=False)
 def choose(fspec, W, sp, traces, grids, nact, lo, hi, step, drivers, rho_only, use_source, tspec, sspec, obs, eps,
@@ -180,22 +177,26 @@ def _end(A, obs, r, terminated, eps, beta, learn, rng):
 
 # -- compiled entry points -----------------------------------------------------------------------
 
+@cached
 @njit(cache=True)
 def run_chunk(world, world_rng, agents, agent_rng, eps, beta, learn_, out):
     """Whole episodes on a compiled world (``dribble.protocol.run_episodes``)."""
     return protocol.run_episodes(world, world_rng, agents, agent_rng, eps, beta, learn_, out)
 
 
+@cached
 @njit(cache=True)
 def begin_jit(A, obs, eps, beta, learn_, rng, speeds):
     begin(A, obs, eps, beta, learn_, rng, speeds)
 
 
+@cached
 @njit(cache=True)
 def step_jit(A, obs, r, eps, beta, learn_, rng, speeds):
     return step(A, obs, r, eps, beta, learn_, rng, speeds)
 
 
+@cached
 @njit(cache=True)
 def end_jit(A, obs, r, terminated, eps, beta, learn_, rng):
     return end(A, obs, r, terminated, eps, beta, learn_, rng)
