@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -129,3 +130,40 @@ def test_a_job_logs_its_engine_once(tmp_path):
                 "(use engine=auto or engine=reference)")
     assert out.stderr.splitlines()[-1] == f"dribble: error: {expected}"
     assert json.loads((tmp_path / "b" / "job.json").read_text())["error"] == expected
+
+
+# -- a record that cannot compile is a config error, when the engine is chosen --------------
+
+class Share(NamedTuple):
+    share: float
+
+
+class NoOverload(CoSh):
+    """A record of its own, with no overload of the protocol's transfer stub."""
+
+    def kernel_spec(self):
+        return Share(0.5)
+
+
+class WrongField(CoSh):
+    """The built-in record, with a text where its kernel does arithmetic."""
+
+    def kernel_spec(self):
+        return self.t._replace(spread="wide")
+
+
+@pytest.mark.parametrize("simulator", ["kinematic", "physics"])  # whole compiled episodes; compiled agents
+@pytest.mark.parametrize("cls, why", [
+    (NoOverload, "Share(share=0.5): no overload of dribble.protocol.transfer_select takes Share records"),
+    (WrongField, "TransferSpec(mode=1, spread='wide', source_branch=0, own_branch=1): its overload of "
+                 "dribble.protocol.transfer_select does not type at mul(unicode_type, float64) (selection.py, line "),
+])
+def test_a_record_that_cannot_compile_names_its_plugin(compose_config, simulator, cls, why):
+    p = build(compose_config("transfer=cosh", f"simulator={simulator}"))
+    p.learner.transfer = p.transfer = cls(p.transfer.cfg)
+    for engine in ("auto", "fast"):
+        with pytest.raises(ConfigError) as e:
+            choose_engine(p, engine)
+        assert str(e.value).startswith("transfer.name='cosh': expected a transfer whose kernel_spec() record "
+                                       f"compiles, but {why}")
+    assert choose_engine(p, "reference") is None

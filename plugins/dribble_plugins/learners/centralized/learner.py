@@ -37,6 +37,7 @@ from dribble.interfaces import Learner, has_kernel
 from dribble.registry import register
 
 from ... import sources
+from ...kernel_check import compile_episodes
 from ...selection import round_index
 from ...transfers import NASh
 from .. import features as feat
@@ -207,9 +208,16 @@ class CompiledCentralized:
 
     @classmethod
     def build(cls, learner: CentralizedLearner, simulator) -> "CompiledCentralized | None":
-        """The fast path when the simulator, the transfer and (if used) the source have kernels."""
-        plugins = [simulator, learner.transfer] + ([learner.source] if learner.transfer.uses_source else [])
-        return cls(learner, simulator) if all(map(has_kernel, plugins)) else None
+        """The fast path when the simulator, the transfer and (if used) the source have kernels; the
+        kernel is compiled (or loaded) here: a record that cannot compile is a ConfigError."""
+        plugins = {"simulator": simulator, "transfer": learner.transfer}
+        if learner.transfer.uses_source:
+            plugins["source"] = learner.source
+        if not all(map(has_kernel, plugins.values())):
+            return None
+        trainer = cls(learner, simulator)
+        compile_episodes(kernel.run_chunk, simulator.kernel_spec(), simulator.np_random, trainer.agents(), plugins)
+        return trainer
 
     def begin_run(self) -> None:
         sarsa.reset_traces(self.traces)

@@ -24,8 +24,9 @@ from numba.extending import overload, register_jitable
 
 from dribble import protocol
 
-from ... import sources  # noqa: F401  (its overload of protocol.source_speeds, for the built-in sources)
+from ... import sources
 from ...kernel_cache import cached
+from ...kernel_check import entry_point
 from ...selection import round_index
 from .. import features as feat
 from .. import sarsa
@@ -202,14 +203,6 @@ def end_jit(A, obs, r, terminated, eps, beta, learn_, rng):
     return end(A, obs, r, terminated, eps, beta, learn_, rng)
 
 
-def _entry_point(dispatcher, args):
-    """The compiled entry point of ``dispatcher`` for the types of ``args`` (compiled or loaded if need be)."""
-    sig = tuple(dispatcher.typeof_pyval(a) for a in args)
-    if sig not in dispatcher.overloads:
-        dispatcher.compile(sig)
-    return dispatcher.overloads[sig].entry_point
-
-
 class StepAgents:
     """The compiled agents as the protocol's agents for a world written in Python: one compiled
     call per hook (the step-by-step path of a Python simulator).
@@ -224,17 +217,25 @@ class StepAgents:
     def begin(self, obs, eps, beta, learn_, rng, speeds):
         args = (self.a, obs, eps, beta, learn_, rng, speeds)
         if self._begin is None:
-            self._begin = _entry_point(begin_jit, args)
+            self._begin = entry_point(begin_jit, args)
         self._begin(*args)
 
     def step(self, obs, r, eps, beta, learn_, rng, speeds):
         args = (self.a, obs, r, eps, beta, learn_, rng, speeds)
         if self._step is None:
-            self._step = _entry_point(step_jit, args)
+            self._step = entry_point(step_jit, args)
         return self._step(*args)
 
     def end(self, obs, r, terminated, eps, beta, learn_, rng):
         args = (self.a, obs, r, terminated, eps, beta, learn_, rng)
         if self._end is None:
-            self._end = _entry_point(end_jit, args)
+            self._end = entry_point(end_jit, args)
         return self._end(*args)
+
+
+def compile_hooks(agents: Agents, plugins) -> None:
+    """Compile (or load) the three hooks of :class:`StepAgents` for this record now (``...kernel_check``)."""
+    obs, r, speeds, rng = np.zeros(3), np.zeros(3), np.zeros(3), np.random.default_rng(0)
+    entry_point(begin_jit, (agents, obs, 0.0, 0.0, True, rng, speeds), plugins)
+    entry_point(step_jit, (agents, obs, r, 0.0, 0.0, True, rng, speeds), plugins)
+    entry_point(end_jit, (agents, obs, r, True, 0.0, 0.0, True, rng), plugins)

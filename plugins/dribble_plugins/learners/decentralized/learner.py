@@ -24,6 +24,7 @@ from dribble.interfaces import Learner, has_kernel
 from dribble.registry import register
 
 from ... import sources
+from ...kernel_check import compile_episodes
 from ...selection import round_index
 from .. import features as feat
 from .. import sarsa
@@ -280,10 +281,23 @@ class CompiledTrainer:
     @staticmethod
     def build(learner: DecentralizedLearner, simulator) -> "CompiledTrainer | None":
         """Whole compiled episodes when the simulator has a kernel; compiled agents stepping it
-        otherwise; None (the reference path) when the transfer or the source it uses has none."""
+        otherwise; None (the reference path) when the transfer or the source it uses has none.
+        The kernel is compiled (or loaded) here: a record that cannot compile is a ConfigError."""
         if not has_kernel(learner.transfer) or (learner._needs_source and not has_kernel(learner.source)):
             return None
-        return CompiledTrainer(learner, simulator) if has_kernel(simulator) else StepTrainer(learner, simulator)
+        trainer = CompiledTrainer(learner, simulator) if has_kernel(simulator) else StepTrainer(learner, simulator)
+        trainer.compile()
+        return trainer
+
+    def kernel_plugins(self) -> dict:
+        """The plugins whose records the agents hold, by kind."""
+        L = self.learner
+        return {"transfer": L.transfer, **({"source": L.source} if L._needs_source else {})}
+
+    def compile(self) -> None:
+        S = self.simulator
+        compile_episodes(kernel.run_chunk, S.kernel_spec(), S.np_random, self.agents(True),
+                         {"simulator": S, **self.kernel_plugins()})
 
     def begin_run(self) -> None:
         if self.traces is not None:
@@ -309,6 +323,9 @@ class CompiledTrainer:
 class StepTrainer(CompiledTrainer):
     """Compiled agents (one call per hook) driving a simulator written in Python: the episode
     protocol runs in Python (``dribble.protocol.run_episodes``) with the simulator as its world."""
+
+    def compile(self) -> None:
+        kernel.compile_hooks(self.agents(True), self.kernel_plugins())
 
     def run(self, eps, beta, learn, agent_rng):
         out = np.zeros((len(eps), protocol.N_STATS))
