@@ -1,6 +1,7 @@
 """A plugin from another installed package, found through the ``dribble.plugins`` entry point.
 
-``tests/external_plugin`` is a complete package (pyproject with the entry point, one q_init). It is
+``tests/external_plugin`` is a complete package (pyproject with the entry point, a q_init and a compiled
+transfer). It is
 pip-installed into a temporary folder put on the subprocesses' ``PYTHONPATH``, so the test
 environment itself is never changed, and then used from config alone.
 """
@@ -15,6 +16,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from dribble.results import load_policy
@@ -127,3 +129,37 @@ def test_a_users_config_folder(installed, tmp_path, how):
     text = composed(args + ["method=my_nash"], installed, tmp_path)
     assert "label: my NASh" in text and "name: nash" in text and "name: uniform_random" in text
     assert "\nruns: 5\n" in text and "\nengine: auto\n" in text  # dribble's config.yaml is still the primary config
+
+
+# -- a compiled transfer from another package ------------------------------------------------
+
+def run_mix(env, cwd: Path, engine: str, name: str) -> tuple[str, pd.DataFrame]:
+    """The log and the episodes of a small ``transfer=mix`` job on ``engine``."""
+    cmd = [sys.executable, "-m", "dribble", "transfer=mix", "transfer.share=0.8", "simulator.noise=0.1",
+           f"engine={engine}", "learner.episodes=6", "runs=2", f"hydra.run.dir={cwd}/{name}", "store=null",
+           "figures=false"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=600, stdin=subprocess.DEVNULL, env=env, cwd=cwd)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return out.stdout + out.stderr, pd.read_parquet(cwd / name / "episodes.parquet")
+
+
+def test_its_compiled_transfer_runs_on_the_fast_path_bit_for_bit(installed, tmp_path):
+    log, fast = run_mix(installed, tmp_path, "fast", "fast")
+    assert "engine: fast (compiled whole episodes)" in log
+    log, reference = run_mix(installed, tmp_path, "reference", "reference")
+    assert "engine: reference (engine=reference" in log
+    pd.testing.assert_frame_equal(fast, reference, check_exact=True)
+    assert fast["steps"].nunique() > 1
+
+
+def test_an_edit_of_its_kernel_is_compiled_not_read_from_the_cache(installed, tmp_path):
+    module = Path(installed["PYTHONPATH"].split(os.pathsep)[0]) / "dribble_uniform_random" / "mix.py"
+    before = run_mix(installed, tmp_path, "fast", "before")[1]  # compiled and cached
+    text = module.read_text()
+    try:
+        module.write_text(text.replace("rng.random() < t.share * beta", "rng.random() < t.share * beta * beta"))
+        fast, reference = run_mix(installed, tmp_path, "fast", "fast")[1], run_mix(installed, tmp_path, "reference", "ref")[1]
+    finally:
+        module.write_text(text)
+    pd.testing.assert_frame_equal(fast, reference, check_exact=True)  # the edited code, on both paths
+    assert not fast.equals(before)

@@ -1,4 +1,4 @@
-"""``q_init=uniform_random``: every Q value drawn from U(low, high).
+"""``q_init=uniform_random``: every Q value drawn from U(low, high); and ``transfer=mix`` (:mod:`.mix`), compiled.
 
 The tables are drawn from their own generator, seeded by ``seed`` and the table's shape, so every
 run of a job starts from the same random table (runs differ by their episodes, not their start).
@@ -12,6 +12,8 @@ import numpy as np
 from dribble.config import ConfigError, PluginConfig, field, finite, nonneg_int
 from dribble.interfaces import QInit
 from dribble.registry import register
+
+from . import mix  # noqa: F401  (registers transfer=mix, with its kernel)
 
 
 @dataclass
