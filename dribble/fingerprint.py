@@ -9,7 +9,7 @@ pymunk, ...) count by name and version, and so does Python. Computed once per pr
 set of packages: the cost is hashing a few hundred kilobytes of source, once.
 
 One mechanism serves the store, job completeness and the kernel cache
-(``dribble_plugins.kernel_cache`` hashes a kernel's package the same way).
+(``dribble_plugins.kernel_cache`` hashes every file of the packages compiled into a kernel likewise).
 """
 from __future__ import annotations
 

@@ -178,7 +178,7 @@ class Learner(Plugin, ABC):
     def compiled(self, simulator: Simulator) -> Any:
         """A compiled trainer for this learner with these plugins, or None for the generic path.
 
-        Built only from the plugins' ``kernel_spec()`` records: an object with ``begin_run()`` and
+        Built only from the ``kernel_spec()`` records of plugins :func:`has_kernel` accepts: an object with ``begin_run()`` and
         ``run(eps, beta, learn, rng) -> stats`` (``dribble.protocol.STATS``)."""
         return None
 
