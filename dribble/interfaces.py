@@ -178,8 +178,8 @@ class Learner(Plugin, ABC):
     def compiled(self, simulator: Simulator) -> Any:
         """A compiled trainer for this learner with these plugins, or None for the generic path.
 
-        Built only from the ``kernel_spec()`` records of plugins :func:`has_kernel` accepts: an object with ``begin_run()`` and
-        ``run(eps, beta, learn, rng) -> stats`` (``dribble.protocol.STATS``)."""
+        Built only from the ``kernel_spec()`` records of plugins :func:`has_kernel` accepts: an object
+        with ``begin_run()`` and ``run(eps, beta, learn, rng) -> stats`` (``dribble.protocol.STATS``)."""
         return None
 
     # -- what the job's plugins make together --------------------------------------------------

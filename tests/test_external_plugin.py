@@ -158,7 +158,8 @@ def test_an_edit_of_its_kernel_is_compiled_not_read_from_the_cache(installed, tm
     text = module.read_text()
     try:
         module.write_text(text.replace("rng.random() < t.share * beta", "rng.random() < t.share * beta * beta"))
-        fast, reference = run_mix(installed, tmp_path, "fast", "fast")[1], run_mix(installed, tmp_path, "reference", "ref")[1]
+        fast = run_mix(installed, tmp_path, "fast", "fast")[1]
+        reference = run_mix(installed, tmp_path, "reference", "reference")[1]
     finally:
         module.write_text(text)
     pd.testing.assert_frame_equal(fast, reference, check_exact=True)  # the edited code, on both paths
