@@ -64,7 +64,10 @@ def compiled_packages(module_file: str | Path, arg_types=()) -> list[Path]:
     """The package roots a kernel of ``module_file`` compiles in for arguments of ``arg_types``."""
     roots = {package_root(module_file)}
     for cls in record_classes(arg_types):
-        roots.add(package_root(inspect.getfile(cls)))
+        try:
+            roots.add(package_root(inspect.getfile(cls)))
+        except TypeError:  # a class of no file (an interactive session's): nothing to hash
+            pass
     return sorted(roots)
 
 
