@@ -12,7 +12,7 @@ roots: the cost is hashing a few hundred kilobytes of source, once. :func:`chang
 differs between two fingerprints, for the log of a job or run that is not reused.
 
 One mechanism serves the store, job completeness and the kernel cache
-(``dribble_plugins.kernel_cache`` hashes a kernel's package the same way).
+(``dribble_plugins.kernel_cache`` hashes every file of the packages compiled into a kernel likewise).
 """
 from __future__ import annotations
 

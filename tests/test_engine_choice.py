@@ -6,15 +6,17 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
 
 from dribble.config import ConfigError
-from dribble.interfaces import Source
+from dribble.interfaces import Source, has_kernel
 from dribble.runner import build, choose_engine, engine_line, no_kernel
 from dribble_plugins.simulators.kinematic import KinematicSimulator
-from dribble_plugins.sources import LinearSource
+from dribble_plugins.sources import BestSource, LinearSource
+from dribble_plugins.transfers import CoSh
 
 
 class PlainSource(Source):
@@ -40,6 +42,36 @@ class Windy(KinematicSimulator):
 
     def step(self, speeds):
         return super().step(speeds)
+
+
+class Restart(KinematicSimulator):
+    def reset(self, *, seed=None):
+        return super().reset(seed=seed)
+
+
+class OwnSelect(CoSh):
+    def select(self, q, src, eps, beta, first, rng):
+        return super().select(q, src, eps, beta, first, rng)
+
+
+class Relabelled(BestSource):
+    label = "Relabelled source"  # its kernel methods untouched: still the built-in's kernel
+
+    def describe(self):
+        return super().describe()
+
+
+def test_has_kernel_is_the_one_test_of_the_fast_path(compose_config):
+    p = build(compose_config("transfer=cosh"))
+    assert all(map(has_kernel, (p.simulator, p.transfer, p.source)))  # the built-ins
+    assert not has_kernel(p.learner) and not has_kernel(p.q_init)  # kinds the kernels take no record of
+    assert not has_kernel(build(compose_config("transfer=ppr")).transfer)  # plain Python
+    assert not has_kernel(build(compose_config("simulator=physics")).simulator)
+    # a subclass overriding a method its base's record stands for runs as written; any other, compiled
+    for cls, base in [(Windy, p.simulator), (Restart, p.simulator), (OwnSelect, p.transfer), (TunedSource, p.source),
+                      (PlainSource, p.source)]:
+        assert not has_kernel(cls(base.cfg)), cls
+    assert has_kernel(Relabelled(p.source.cfg))
 
 
 def line(p, engine="auto") -> str:
@@ -98,3 +130,40 @@ def test_a_job_logs_its_engine_once(tmp_path):
                 "(use engine=auto or engine=reference)")
     assert out.stderr.splitlines()[-1] == f"dribble: error: {expected}"
     assert json.loads((tmp_path / "b" / "job.json").read_text())["error"] == expected
+
+
+# -- a record that cannot compile is a config error, when the engine is chosen --------------
+
+class Share(NamedTuple):
+    share: float
+
+
+class NoOverload(CoSh):
+    """A record of its own, with no overload of the protocol's transfer stub."""
+
+    def kernel_spec(self):
+        return Share(0.5)
+
+
+class WrongField(CoSh):
+    """The built-in record, with a text where its kernel does arithmetic."""
+
+    def kernel_spec(self):
+        return self.t._replace(spread="wide")
+
+
+@pytest.mark.parametrize("simulator", ["kinematic", "physics"])  # whole compiled episodes; compiled agents
+@pytest.mark.parametrize("cls, why", [
+    (NoOverload, "Share(share=0.5): no overload of dribble.protocol.transfer_select takes Share records"),
+    (WrongField, "TransferSpec(mode=1, spread='wide', source_branch=0, own_branch=1): its overload of "
+                 "dribble.protocol.transfer_select does not type at mul(unicode_type, float64) (selection.py, line "),
+])
+def test_a_record_that_cannot_compile_names_its_plugin(compose_config, simulator, cls, why):
+    p = build(compose_config("transfer=cosh", f"simulator={simulator}"))
+    p.learner.transfer = p.transfer = cls(p.transfer.cfg)
+    for engine in ("auto", "fast"):
+        with pytest.raises(ConfigError) as e:
+            choose_engine(p, engine)
+        assert str(e.value).startswith("transfer.name='cosh': expected a transfer whose kernel_spec() record "
+                                       f"compiles, but {why}")
+    assert choose_engine(p, "reference") is None

@@ -19,20 +19,18 @@ both paths are bit-identical (``tests/test_fast_path.py``). Compilation is cache
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, types
+from numba import njit
 from numba.extending import overload, register_jitable
 
 from dribble import protocol
 
 from ... import sources
-from ...kernel_cache import drop_stale_cache
-from ...selection import round_index, select
+from ...kernel_cache import cached
+from ...kernel_check import entry_point
+from ...selection import round_index
 from .. import features as feat
 from .. import sarsa
 from .spec import ALIGN, RL, SOURCE, Agents
-
-drop_stale_cache(__file__)
-
 
 @register_jitable(_nrt=False)
 def choose(fspec, W, sp, traces, grids, nact, lo, hi, step, drivers, rho_only, use_source, tspec, sspec, obs, eps,
@@ -45,7 +43,7 @@ def choose(fspec, W, sp, traces, grids, nact, lo, hi, step, drivers, rho_only, u
         src[j] = 0.0
         align[j] = 0.0
     if use_source:
-        sources.linear_speeds(sspec, obs, src)
+        protocol.source_speeds(sspec, obs, src)
     align_needed = False
     for i in range(3):
         if drivers[i] == ALIGN:
@@ -74,7 +72,7 @@ def choose(fspec, W, sp, traces, grids, nact, lo, hi, step, drivers, rho_only, u
             sarsa.lazy_q_values(W, traces, i, fidx[i], fval[i], fk[i], n, q[i])
         else:
             sarsa.q_values(W, i, fidx[i], fval[i], fk[i], n, q[i])
-        a = select(tspec, q[i], n, s_i, eps, beta, first, rng)
+        a = protocol.transfer_select(tspec, q[i], n, s_i, eps, beta, first, rng)
         acts[i] = a
         speeds[i] = grids[i, a]
 
@@ -160,57 +158,49 @@ def end(A, obs, r, terminated, eps, beta, learn, rng):
                   A.fk[cur], A.acts[nxt], A.q)
 
 
-def _is_agents(a) -> bool:
-    return isinstance(a, types.BaseNamedTuple) and a.instance_class is Agents
-
-
 @overload(protocol.agents_begin, jit_options={'_nrt': False})
 def _begin(A, obs, eps, beta, learn, rng, speeds):
-    if _is_agents(A):
+    if protocol.is_record(A, Agents):
         return begin
 
 
 @overload(protocol.agents_step, jit_options={'_nrt': False})
 def _step(A, obs, r, eps, beta, learn, rng, speeds):
-    if _is_agents(A):
+    if protocol.is_record(A, Agents):
         return step
 
 
 @overload(protocol.agents_end, jit_options={'_nrt': False})
 def _end(A, obs, r, terminated, eps, beta, learn, rng):
-    if _is_agents(A):
+    if protocol.is_record(A, Agents):
         return end
 
 
 # -- compiled entry points -----------------------------------------------------------------------
 
+@cached
 @njit(cache=True)
 def run_chunk(world, world_rng, agents, agent_rng, eps, beta, learn_, out):
     """Whole episodes on a compiled world (``dribble.protocol.run_episodes``)."""
     return protocol.run_episodes(world, world_rng, agents, agent_rng, eps, beta, learn_, out)
 
 
+@cached
 @njit(cache=True)
 def begin_jit(A, obs, eps, beta, learn_, rng, speeds):
     begin(A, obs, eps, beta, learn_, rng, speeds)
 
 
+@cached
 @njit(cache=True)
 def step_jit(A, obs, r, eps, beta, learn_, rng, speeds):
     return step(A, obs, r, eps, beta, learn_, rng, speeds)
 
 
+@cached
 @njit(cache=True)
 def end_jit(A, obs, r, terminated, eps, beta, learn_, rng):
     return end(A, obs, r, terminated, eps, beta, learn_, rng)
-
-
-def _entry_point(dispatcher, args):
-    """The compiled entry point of ``dispatcher`` for the types of ``args`` (compiled or loaded if need be)."""
-    sig = tuple(dispatcher.typeof_pyval(a) for a in args)
-    if sig not in dispatcher.overloads:
-        dispatcher.compile(sig)
-    return dispatcher.overloads[sig].entry_point
 
 
 class StepAgents:
@@ -227,17 +217,25 @@ class StepAgents:
     def begin(self, obs, eps, beta, learn_, rng, speeds):
         args = (self.a, obs, eps, beta, learn_, rng, speeds)
         if self._begin is None:
-            self._begin = _entry_point(begin_jit, args)
+            self._begin = entry_point(begin_jit, args)
         self._begin(*args)
 
     def step(self, obs, r, eps, beta, learn_, rng, speeds):
         args = (self.a, obs, r, eps, beta, learn_, rng, speeds)
         if self._step is None:
-            self._step = _entry_point(step_jit, args)
+            self._step = entry_point(step_jit, args)
         return self._step(*args)
 
     def end(self, obs, r, terminated, eps, beta, learn_, rng):
         args = (self.a, obs, r, terminated, eps, beta, learn_, rng)
         if self._end is None:
-            self._end = _entry_point(end_jit, args)
+            self._end = entry_point(end_jit, args)
         return self._end(*args)
+
+
+def compile_hooks(agents: Agents, plugins) -> None:
+    """Compile (or load) the three hooks of :class:`StepAgents` for this record now (``...kernel_check``)."""
+    obs, r, speeds, rng = np.zeros(3), np.zeros(3), np.zeros(3), np.random.default_rng(0)
+    entry_point(begin_jit, (agents, obs, 0.0, 0.0, True, rng, speeds), plugins)
+    entry_point(step_jit, (agents, obs, r, 0.0, 0.0, True, rng, speeds), plugins)
+    entry_point(end_jit, (agents, obs, r, True, 0.0, 0.0, True, rng), plugins)

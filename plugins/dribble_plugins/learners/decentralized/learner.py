@@ -8,8 +8,9 @@ sigmoid alignment controller.
 
 The Python methods here are the reference path: they drive the plugins step by step through
 their interfaces, with dense traces. ``compiled`` hands the same learner to its kernel
-(:mod:`.kernel`) when the transfer and the source (if used) have kernel specs: whole compiled
-episodes on a simulator with one, compiled agents stepping a simulator written in Python otherwise.
+(:mod:`.kernel`) when the transfer and the source (if used) have kernels
+(``dribble.interfaces.has_kernel``): whole compiled episodes on a simulator with one, compiled
+agents stepping a simulator written in Python otherwise.
 """
 from __future__ import annotations
 
@@ -19,10 +20,11 @@ import numpy as np
 
 from dribble import protocol
 from dribble.config import field, one_of
-from dribble.interfaces import Learner
+from dribble.interfaces import Learner, has_kernel
 from dribble.registry import register
 
 from ... import sources
+from ...kernel_check import compile_episodes
 from ...selection import round_index
 from .. import features as feat
 from .. import sarsa
@@ -278,15 +280,24 @@ class CompiledTrainer:
 
     @staticmethod
     def build(learner: DecentralizedLearner, simulator) -> "CompiledTrainer | None":
-        """Whole compiled episodes when the simulator has a kernel spec; compiled agents stepping it
-        otherwise; None (the reference path) when the transfer or the source it uses has none."""
-        if learner.transfer.kernel_spec() is None:
+        """Whole compiled episodes when the simulator has a kernel; compiled agents stepping it
+        otherwise; None (the reference path) when the transfer or the source it uses has none.
+        The kernel is compiled (or loaded) here: a record that cannot compile is a ConfigError."""
+        if not has_kernel(learner.transfer) or (learner._needs_source and not has_kernel(learner.source)):
             return None
-        if learner._needs_source and learner.source.kernel_spec() is None:
-            return None
-        if simulator.kernel_spec() is not None:
-            return CompiledTrainer(learner, simulator)
-        return StepTrainer(learner, simulator)
+        trainer = CompiledTrainer(learner, simulator) if has_kernel(simulator) else StepTrainer(learner, simulator)
+        trainer.compile()
+        return trainer
+
+    def kernel_plugins(self) -> dict:
+        """The plugins whose records the agents hold, by kind."""
+        L = self.learner
+        return {"transfer": L.transfer, **({"source": L.source} if L._needs_source else {})}
+
+    def compile(self) -> None:
+        S = self.simulator
+        compile_episodes(kernel.run_chunk, S.kernel_spec(), S.np_random, self.agents(True),
+                         {"simulator": S, **self.kernel_plugins()})
 
     def begin_run(self) -> None:
         if self.traces is not None:
@@ -312,6 +323,9 @@ class CompiledTrainer:
 class StepTrainer(CompiledTrainer):
     """Compiled agents (one call per hook) driving a simulator written in Python: the episode
     protocol runs in Python (``dribble.protocol.run_episodes``) with the simulator as its world."""
+
+    def compile(self) -> None:
+        kernel.compile_hooks(self.agents(True), self.kernel_plugins())
 
     def run(self, eps, beta, learn, agent_rng):
         out = np.zeros((len(eps), protocol.N_STATS))
