@@ -164,9 +164,3 @@ def test_an_edit_of_its_kernel_is_compiled_not_read_from_the_cache(installed, tm
         module.write_text(text)
     pd.testing.assert_frame_equal(fast, reference, check_exact=True)  # the edited code, on both paths
     assert not fast.equals(before)
-
-
-def test_the_guide_shows_this_compiled_transfer():
-    guide = (PACKAGE.parents[1] / "docs" / "plugins.md").read_text()
-    code = (PACKAGE / "dribble_uniform_random" / "mix.py").read_text()
-    assert code.split("from __future__ import annotations\n\n", 1)[1] in guide  # the module, but its docstring

@@ -623,4 +623,5 @@ def test_collect_into_a_folder_it_cannot_write_is_one_line(done_job, tmp_path_fa
 
     monkeypatch.setattr(results.tempfile, "mkstemp", read_only)
     assert collect_main([str(sweep), "--no-figures"]) == 1
-    assert capsys.readouterr().err == f"dribble-collect: error: Permission denied: {sweep / 'jobs.csv'}\n"
+    # the first file a collection writes: its manifest, saying it is writing
+    assert capsys.readouterr().err == f"dribble-collect: error: Permission denied: {sweep / 'collection.json'}\n"
