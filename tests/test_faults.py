@@ -266,7 +266,7 @@ def test_workers_stop_when_their_launcher_is_killed_and_the_rerun_resumes(tmp_pa
 
     sweep_dir = tmp_path / "sweep"
     sweep_dir.parent.mkdir(exist_ok=True)
-    args = SLOW_SWEEP + ["learner.episodes=300"] + LAUNCHERS["joblib"] + ["store=null"]
+    args = SLOW_SWEEP + ["learner.episodes=300", "runs=2"] + LAUNCHERS["joblib"] + ["store=null"]
     proc = subprocess.Popen(sweep_command(sweep_dir, args), cwd=tmp_path, stdin=subprocess.DEVNULL,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     workers: list[int] = []
@@ -292,7 +292,10 @@ def test_workers_stop_when_their_launcher_is_killed_and_the_rerun_resumes(tmp_pa
             except ProcessLookupError:
                 pass
     assert not (sweep_dir / "0" / "job.json").exists() and not (sweep_dir / "1" / "job.json").exists()
-    out = subprocess.run(sweep_command(sweep_dir, args), cwd=tmp_path, capture_output=True, text=True, timeout=600,
+    # the same jobs again (the engine changes how a job runs, never its numbers or its folder): no lock held by
+    # an orphan stops them
+    rerun = [a for a in args if a != "engine=reference"] + ["engine=fast"]
+    out = subprocess.run(sweep_command(sweep_dir, rerun), cwd=tmp_path, capture_output=True, text=True, timeout=600,
                          stdin=subprocess.DEVNULL)
-    assert out.returncode == 0, out.stdout + out.stderr  # no lock held by an orphan
+    assert out.returncode == 0, out.stdout + out.stderr
     assert pd.read_csv(sweep_dir / "jobs.csv")["status"].tolist() == ["ok", "ok"]
