@@ -10,6 +10,7 @@ an error where it is made, not a surprise where it is read.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Iterable
 
@@ -90,13 +91,14 @@ def is_swept(name: str) -> bool:
     return "." in str(name)
 
 
-def top_level_keys() -> set[str]:
+@functools.lru_cache(maxsize=None)
+def top_level_keys() -> frozenset[str]:
     """The config's own keys (``seed``, ``runs``, ...): a sweep over one adds its column to ``jobs.csv``."""
     import dataclasses
 
     from .schema import DribbleConfig
 
-    return {f.name for f in dataclasses.fields(DribbleConfig)}
+    return frozenset(f.name for f in dataclasses.fields(DribbleConfig))
 
 
 def declared(name: str, table: str = "sweep") -> bool:

@@ -25,7 +25,7 @@ def check_top_level(cfg: DictConfig) -> None:
     fields declare, each as one :class:`ConfigError` line naming the key, the value and what was expected.
     """
     from . import registry
-    from .config import check_declared, lookup, summarize, unknown_key
+    from .config import check_declared, lookup, unknown_key
     from .schema import DribbleConfig, EvaluateConfig
 
     for key in cfg:
