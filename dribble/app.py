@@ -317,6 +317,13 @@ def main() -> None:
     if trusted:  # ours, not Hydra's: taken off before Hydra reads the command line
         sys.argv = [a for a in sys.argv if a != config_code.TRUST_FLAG]
     config_code.install(trusted)
+    from .replicates import shard_argv
+
+    try:
+        sys.argv = shard_argv(sys.argv)  # shards=N: the basic sweeper's shard=range(0,N)
+    except ConfigError as e:
+        print(f"dribble: error: {e}", file=sys.stderr)
+        sys.exit(1)
     _single_threaded()  # before numpy and numba are imported, so that every worker inherits it
     registry.load_plugins()  # registers every plugin's config in Hydra's ConfigStore
     from .schema import store_schema
@@ -342,7 +349,10 @@ def main() -> None:
         if _full_error():
             raise
         locked = e if isinstance(e, LockedError) else e.__cause__ if isinstance(e.__cause__, LockedError) else None
-        print(f"dribble: error: {locked if locked else error_line(e, sys.argv[1:])}", file=sys.stderr)
+        message = str(locked) if locked else error_line(e, sys.argv[1:])
+        if "requires --multirun" in message and "shard=range(0," in message:  # shard_argv's sweep, not typed
+            message = "shards: one job per shard needs a sweep: add -m (or give shard=K to run shard K alone)"
+        print(f"dribble: error: {message}", file=sys.stderr)
         sys.exit(1)
     # Failures are read from the collected job records, not from this process's memory: with
     # joblib, submitit or ray the jobs ran in other processes.

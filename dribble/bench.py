@@ -14,6 +14,7 @@ Then a floor: the same world under a stripped kernel that does only what a learn
     python -m dribble.bench                     # all cases
     python -m dribble.bench --case dl_original  # one case
     python -m dribble.bench --paper             # also the wall time of `dribble experiment=paper`
+    python -m dribble.bench --scale             # 200 runs as one job, and as 2 shards on 2 workers
 """
 from __future__ import annotations
 
@@ -143,13 +144,50 @@ def bench_paper(extra: list[str]) -> str:
             f"peak memory per worker {np.nanmax(peaks):5.0f} MB")
 
 
+def bench_scale(runs: int, workers: int, extra: list[str]) -> list[str]:
+    """One configuration's ``runs`` runs as one job, then as ``workers`` shards on as many joblib workers:
+    the two wall times, their ratio, and whether the pooled table is the one job's row for row."""
+    import pandas as pd
+
+    lines = []
+    with tempfile.TemporaryDirectory() as tmp:
+        common = [f"runs={runs}", "store=null", "figures=false", *extra]
+        one = [sys.executable, "-m", "dribble", *common, f"hydra.run.dir={tmp}/one"]
+        sharded = [sys.executable, "-m", "dribble", "-m", *common, f"shards={workers}", "hydra/launcher=joblib",
+                   f"hydra.launcher.n_jobs={workers}", f"hydra.sweep.dir={tmp}/sharded"]
+        walls = []
+        for what, cmd in ((f"{runs} runs as one job", one), (f"{runs} runs as {workers} shards on {workers} joblib "
+                                                              "workers", sharded)):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            walls.append(time.perf_counter() - t0)
+            lines.append(f"scale: {what}: wall {walls[-1]:7.1f} s")
+        a = pd.read_parquet(f"{tmp}/one/episodes.parquet")
+        b = pd.read_parquet(f"{tmp}/sharded/episodes.parquet").drop(columns=["job", "configuration", "shard"])
+        text = {c: str for c in a.columns if not pd.api.types.is_numeric_dtype(a[c])}
+        same = a.astype(text).equals(b.astype(text))
+    lines.append(f"scale speed-up {walls[0] / walls[1]:.2f}x on {workers} workers; the pooled table "
+                 + ("equals the one job's row for row" if same else "DIFFERS from the one job's"))
+    if not same:
+        raise SystemExit("\n".join(lines))
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m dribble.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--case", choices=sorted(CASES), action="append", help="run only these cases")
     parser.add_argument("--paper", action="store_true", help="also time `dribble experiment=paper` (minutes)")
     parser.add_argument("--paper-profile", action="store_true", help="with --paper: also profile=paper")
+    parser.add_argument("--scale", action="store_true",
+                        help="only the scaling: one configuration's runs as one job and as shards on joblib workers")
+    parser.add_argument("--runs", type=int, default=200, help="with --scale: the configuration's runs (200)")
+    parser.add_argument("--workers", type=int, default=2, help="with --scale: shards and joblib workers (2)")
     args = parser.parse_args(argv)
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    if args.scale:
+        for line in bench_scale(args.runs, args.workers, []):
+            print(line, flush=True)
+        return 0
     full_rates: dict[str, float] = {}
     for name in args.case or list(CASES):
         print(bench_case(name, full_rates), flush=True)

@@ -21,6 +21,7 @@ from . import columns
 from .config import flatten
 from .identity import PLUGIN_KINDS
 from .results import ResultFileError, atomic_write_text, file_digest, load_table, read_json, save_table, table_meta
+from .replicates import pool_ids, pooled_order
 from .store import NOT_IN_JOB_KEY
 
 log = logging.getLogger("dribble")
@@ -145,6 +146,7 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
     tables, jobs, configs = read_jobs(sweep_dir)
     atomic_write_text(sweep_dir / MANIFEST, json.dumps({"status": "writing", "jobs": [r["job"] for r in jobs]}))
     swept = add_swept(tables, jobs, configs)
+    add_configuration(tables, jobs, configs)
     jobs_df = pd.DataFrame(jobs)
     columns.check(jobs_df.columns, "jobs")
     if len(jobs_df):
@@ -157,7 +159,7 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
         into.update(summary)
     episodes = None
     if tables:
-        episodes = concat_categories(tables)
+        episodes = pooled_order(concat_categories(tables))  # a configuration's jobs as one job of all its runs
         tables.clear()  # the rows are held once from here on
         summary["rows"] = len(episodes)
         write_tables(sweep_dir, episodes, jobs, figures, csv)
@@ -173,7 +175,7 @@ def read_jobs(sweep_dir: Path) -> tuple[list[pd.DataFrame], list[dict], dict[int
     and their configs."""
     tables, jobs, configs = [], [], {}
     for d in job_dirs(sweep_dir):
-        row = {"job": int(d.name), "dir": d.name, "status": "incomplete", "error": ""}
+        row = {"job": int(d.name), "dir": d.name, "configuration": None, "status": "incomplete", "error": ""}
         record = job_row(d, row)
         if row["status"] == "ok":
             try:
@@ -222,6 +224,17 @@ def add_swept(tables: list[pd.DataFrame], jobs: list[dict], configs: dict[int, d
             if k not in df.columns:
                 df[k] = values.get(job)
     return swept
+
+
+def add_configuration(tables: list[pd.DataFrame], jobs: list[dict], configs: dict[int, dict]) -> None:
+    """The configuration each ok job's runs belong to (:func:`dribble.replicates.pool_ids`), as the
+    ``configuration`` column of jobs.csv and of the collected table (after ``job``)."""
+    pools = pool_ids(configs)
+    for row in jobs:
+        row["configuration"] = pools.get(row["job"])
+    for df in tables:
+        if len(df):
+            df.insert(1, "configuration", pools[int(df["job"].iat[0])])
 
 
 def write_tables(sweep_dir: Path, episodes: pd.DataFrame, jobs: list[dict], figures: bool, csv: bool) -> None:

@@ -65,11 +65,15 @@ MEASURE_COLUMNS = _columns(
     ("termination", "category", MEASURE, "why the episode ended (dribble.interfaces.TERMINATIONS)"),
 )
 EPISODE_COLUMNS = {**IDENTITY_COLUMNS, **RUN_COLUMNS, **MEASURE_COLUMNS}  # a job's table, in its order
-SWEEP_COLUMNS = {**_columns(("job", "int64", COLLECT, "the job's number in the sweep (its folder)")),
+CONFIGURATION = ("configuration", "int64", COLLECT,
+                 "the configuration the job's runs belong to, from 0: jobs equal but for seed and shard share one "
+                 "(dribble.replicates)")
+SWEEP_COLUMNS = {**_columns(("job", "int64", COLLECT, "the job's number in the sweep (its folder)"), CONFIGURATION),
                  **EPISODE_COLUMNS}  # then one column per swept value
 JOBS_COLUMNS = _columns(  # jobs.csv, one row per job folder; then one column per swept value
     ("job", "int64", COLLECT, "the job's number in the sweep"),
     ("dir", "text", COLLECT, "the job's folder, relative to the sweep's"),
+    CONFIGURATION,
     ("status", "text", RECORD, "ok, failed or incomplete"),
     ("error", "text", RECORD, "why the job failed (empty when ok)"),
     ("method", "text", RECORD, "the method's name"),

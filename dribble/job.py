@@ -1,4 +1,5 @@
-"""One Hydra job: train ``runs`` runs of one configuration, test them (every run, or the best one), write the results.
+"""One Hydra job: train ``runs`` runs of one configuration (or its ``shard`` of them:
+:mod:`dribble.replicates`), test them (every run, or the best one), write the results.
 
 A job folder holds ``episodes.parquet`` (one row per run, phase and episode: :mod:`dribble.columns`),
 ``policies/`` (one ``.npz`` per run), ``learning_curve.png`` and ``job.json``, written last, which
@@ -24,6 +25,7 @@ from .job_folder import clear_results
 from .job_table import CURVE_COLUMNS, JobTable, draw_learning_curve, final_values, identity_columns, summarize
 from .measures import best_run, best_run_score
 from .objective import check_objective
+from .replicates import job_runs
 from .results import file_digest, load_evaluate_policy, write_json
 from .runner import choose_engine, engine_line
 from .schedules import epsilon
@@ -82,7 +84,7 @@ class Job:
         in run order, then the tests in run order. Returns the runs' scores, the best run and the tested runs."""
         test_all = self.evaluation is not None and self.cfg.evaluate.runs == "all"  # else the best run alone
         tests, scores, policy = [], {}, (self.given[0] if self.given is not None else None)
-        for run in range(self.cfg.runs) if self.given is None and self.plugins.learner.trains() else ():
+        for run in job_runs(self.cfg) if self.given is None and self.plugins.learner.trains() else ():
             scores[run] = self.train_part(run)
             if test_all or best_run(scores) == run:  # only the best run's tables so far are kept (or this run's)
                 policy = {k: np.array(v) for k, v in self.plugins.learner.policy().items()}

@@ -15,6 +15,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from .config import ConfigError, summarize
 from .identity import PLUGIN_KINDS
+from .replicates import job_runs
 
 
 def check_top_level(cfg: DictConfig) -> None:
@@ -26,6 +27,7 @@ def check_top_level(cfg: DictConfig) -> None:
     """
     from . import registry
     from .config import check_declared, lookup, unknown_key
+    from .replicates import check_shard
     from .schema import DribbleConfig, EvaluateConfig
 
     for key in cfg:
@@ -45,6 +47,7 @@ def check_top_level(cfg: DictConfig) -> None:
                               f"an interpolation that resolves ({summarize(e)})") from e
 
     check_declared(DribbleConfig, value)
+    check_shard(value("runs"), value("shard"), value("shards"))
     # the one check across fields, enabled or not: the window lies within the test episodes
     expected = EvaluateConfig.check_window(value("evaluate.window"), value("evaluate.episodes"))
     if expected is not None:
@@ -95,25 +98,26 @@ def check_memory(cfg: DictConfig, p) -> None:
     """Refuse sizes whose tables or episode rows cannot fit in this machine's memory, before any episode."""
     episodes = int(getattr(p.learner.cfg, "episodes", 0)) if p.learner.trains() else 0
     tables = sum(np.asarray(v).nbytes for v in p.learner.policy().values())
+    runs = len(job_runs(cfg))  # this job's shard of the configuration's runs
     test = int(cfg.evaluate.episodes) if cfg.evaluate.enabled else 0
     if test and cfg.evaluate.runs == "all" and episodes:
-        test *= cfg.runs  # every trained run is tested
-    rows = cfg.runs * episodes + test
+        test *= runs  # every trained run is tested
+    rows = runs * episodes + test
     have = physical_memory()
-    need = tables * (cfg.runs + 3) + rows * ROW_BYTES  # an upper bound: the job keeps the best run's tables
+    need = tables * (runs + 3) + rows * ROW_BYTES  # an upper bound: the job keeps the best run's tables
     if need <= have:
         return
-    one_run = tables * 4 + (rows // cfg.runs) * ROW_BYTES  # what a job of a single run needs
+    one_run = tables * 4 + (rows // runs) * ROW_BYTES  # what a job of a single run needs
     if one_run <= have:  # one run fits: there are too many of them
-        key, value = "runs", cfg.runs
-        what = f"{cfg.runs} runs of {rows // cfg.runs} episode rows and tables of {_size(tables)} each"
-    elif rows * ROW_BYTES >= tables * (cfg.runs + 3):
-        key, value = (("learner.episodes", episodes) if cfg.runs * episodes >= test
+        key, value = "runs", int(cfg.runs)  # (shards=N spreads a configuration's runs over N jobs)
+        what = f"{runs} runs of {rows // runs} episode rows and tables of {_size(tables)} each"
+    elif rows * ROW_BYTES >= tables * (runs + 3):
+        key, value = (("learner.episodes", episodes) if runs * episodes >= test
                       else ("evaluate.episodes", int(cfg.evaluate.episodes)))
-        what = f"{rows} episode rows ({cfg.runs} runs)"
+        what = f"{rows} episode rows ({runs} runs)"
     else:
         key, value = _largest_size(p.learner.cfg, "learner")
-        what = f"tables of {_size(tables)} per run ({cfg.runs} runs)"
+        what = f"tables of {_size(tables)} per run ({runs} runs)"
     raise ConfigError(key, value, f"a size that fits in memory: {what} need about {_size(need)}, this machine "
                                   f"has {_size(have)}")
 

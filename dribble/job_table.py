@@ -13,6 +13,7 @@ from omegaconf import DictConfig, OmegaConf
 from . import columns
 from .measures import episode_measures, final_window, learning_summary
 from .objective import objective
+from .replicates import job_runs
 from .results import save_table
 
 log = logging.getLogger("dribble")
@@ -119,7 +120,7 @@ def summarize(episodes: pd.DataFrame, cfg: DictConfig, plugins, method: str, sco
     learning = None
     if scores:  # from the training rows' few columns it reads
         learning = learning_summary(episodes.loc[episodes["phase"] == "train", LEARNING_COLUMNS], lc.episodes)
-        log.info("%s learning over %d runs: %s", method, cfg.runs, describe_learning(learning))
+        log.info("%s learning over %d runs: %s", method, len(job_runs(cfg)), describe_learning(learning))
     test_row = test_result(episodes, best, ev.window) if ev.enabled else None
     if test_row is not None:
         log.info("%s %s", method, describe_test(test_row))

@@ -147,6 +147,10 @@ class DribbleConfig:
     source: Any = None
     seed: int = field(0, check=_seed)  # runs r = 0..runs-1 draw from SeedSequence([seed, r])
     runs: int = field(5, check=positive_int)  # runs per configuration (the profile sets the paper's 5 or 10)
+    # the job runs the shard-th of `shards` contiguous slices of runs 0..runs-1 (dribble.replicates); in a
+    # sweep, shards=N makes N jobs of every configuration (shard=0..N-1), pooled again by the collection
+    shards: int = field(1, check=positive_int)
+    shard: int = field(0, check=nonneg_int)
     # auto: compiled when every plugin has a kernel; fast; reference
     engine: str = field("auto", check=one_of(*ENGINES))
     chunk: int = field(100, check=positive_int)  # episodes per compiled call; progress is reported between chunks

@@ -11,6 +11,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from . import runner
 from .identity import plugin_container
+from .replicates import job_runs
 from .results import policy_bytes
 from .runner import Plugins, Progress
 from .store import RunStore, fingerprint, run_key, save_policy_file
@@ -18,9 +19,9 @@ from .store import RunStore, fingerprint, run_key, save_policy_file
 log = logging.getLogger("dribble")
 
 
-def run_span(runs: int) -> str:
+def run_span(runs: range) -> str:
     """"runs 0..4": runs are numbered from 0 everywhere (logs, files ``run_R``, the ``run`` column, ``best_run``)."""
-    return f"runs 0..{runs - 1}"
+    return f"runs {runs.start}..{runs.stop - 1}"
 
 
 class Training:
@@ -40,11 +41,11 @@ class Training:
         if stored is not None:
             path, stats = stored
             save_policy_file(self.policies / f"run_{run}.npz", path.read_bytes(), self.config_yaml)
-            log.info("%s run %d (%s): reusing the stored run %s", self.method, run, run_span(cfg.runs), path)
+            log.info("%s run %d (%s): reusing the stored run %s", self.method, run, run_span(job_runs(cfg)), path)
             return stats
         if self.store is not None and cfg.resume:
             log.info("%s run %d: training (%s)", self.method, run, self.store.why_missing(key, run))
-        progress = Progress(f"{self.method} run {run} ({run_span(cfg.runs)})", self.plugins.learner.cfg.episodes)
+        progress = Progress(f"{self.method} run {run} ({run_span(job_runs(cfg))})", self.plugins.learner.cfg.episodes)
         t0 = time.perf_counter()
         stats = runner.train(self.plugins, self.fast, cfg.seed, run, cfg.chunk, progress=progress)
         meta = {"config": plugin_container(cfg), "seed": int(cfg.seed), "run": run, "method": self.method,

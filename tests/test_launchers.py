@@ -53,13 +53,19 @@ from pathlib import Path
 STATE = Path(os.environ["FAKE_SLURM_DIR"])
 
 
+def set_state(name, state):  # atomically: sacct may read it at any moment
+    tmp = STATE / f".{name}.tmp"
+    tmp.write_text(state)
+    os.replace(tmp, STATE / f"{name}.state")
+
+
 def sbatch(script):  # every task of the array starts at once, with Slurm's variables
     text = Path(script).read_text()
     array = re.search(r"^#SBATCH --array=(\d+)-(\d+)", text, re.M)
     job = str(1000 + len(list(STATE.glob("*.sbatch"))))
     (STATE / f"{job}.sbatch").write_text(text)
     for task in range(int(array[1]), int(array[2]) + 1):
-        (STATE / f"{job}_{task}.state").write_text("PENDING")
+        set_state(f"{job}_{task}", "PENDING")
         env = {**os.environ, "SLURM_JOB_ID": f"{job}{task:03d}", "SLURM_ARRAY_JOB_ID": job,
                "SLURM_ARRAY_TASK_ID": str(task), "SLURM_JOB_NODELIST": "localhost"}
         subprocess.Popen([sys.executable, __file__, "task", script, f"{job}_{task}"], env=env, start_new_session=True,
@@ -68,9 +74,9 @@ def sbatch(script):  # every task of the array starts at once, with Slurm's vari
 
 
 def task(script, name):
-    (STATE / f"{name}.state").write_text("RUNNING")
+    set_state(name, "RUNNING")
     ok = subprocess.call(["bash", script]) == 0
-    (STATE / f"{name}.state").write_text("COMPLETED" if ok else "FAILED")
+    set_state(name, "COMPLETED" if ok else "FAILED")
 
 
 def srun(args):  # srun --unbuffered --output PATTERN [--error PATTERN] COMMAND...

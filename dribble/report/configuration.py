@@ -1,6 +1,6 @@
-"""The sweep's configurations: one per job, with its identity (learner, transfer, q_init, source,
-profile) and its rows, and the picks the paper's figures and claims compare (the best
-initialization of each method).
+"""The sweep's configurations, each with its identity (learner, transfer, q_init, source, profile)
+and its rows (its jobs' pooled: one job, or its shards and seeds), and the picks the paper's
+figures and claims compare (the best initialization of each method).
 
 Everything here is keyed on a job's identity (the plugins' names, ``job.json``'s
 ``method_identity``), never on its label: a ``label=`` override or a plugin's own label renames a
@@ -17,6 +17,7 @@ from .. import columns, reference
 from .. import thresholds as th
 from ..identity import family_of
 from ..measures import best_run, best_run_score
+from ..replicates import REPLICATE_KEYS, number_replicates
 
 Q_ORDER = ("pessimistic", "zeros", "optimistic")
 SOURCE_ORDER = ("best", "fast", "slow")
@@ -26,7 +27,8 @@ PAPER_BEST = reference.BEST_INIT
 
 @dataclass
 class Configuration:
-    """One configuration of the sweep (one job): its identity and its rows."""
+    """One configuration of the sweep (its jobs: one, or its shards and seeds): its identity and its rows,
+    whose ``run`` numbers its replicates (:func:`dribble.replicates.number_replicates`)."""
 
     label: str
     learner: str
@@ -38,6 +40,7 @@ class Configuration:
     test: pd.DataFrame = field(repr=False)
     table2_row: str = "test"  # evaluate.table2_row: how the per-row Table 2 computes this method's row
     family: str = ""  # what the learner says its method is compared within (job.json's method_identity)
+    replicates: list = field(default_factory=list, repr=False)  # the (seed, run) of each replicate, by number
 
     @property
     def identity(self) -> dict[str, str]:
@@ -87,8 +90,8 @@ def run_scores(train: pd.DataFrame, episodes: int) -> pd.Series:
                      dtype=float).sort_index()
 
 
-DISTINGUISHING = ("simulator", "profile", "noise", "seed", "experiment")  # what else tells two jobs apart
-SHOWN_WITH_NAME = ("noise", "seed")  # shown as name=value in a label; swept config keys (dotted) are too
+DISTINGUISHING = ("simulator", "profile", "noise", "experiment")  # what else tells two configurations apart
+SHOWN_WITH_NAME = ("noise",)  # shown as name=value in a label; swept config keys (dotted) are too
 
 
 def swept_columns(df: pd.DataFrame) -> list[str]:
@@ -98,19 +101,22 @@ def swept_columns(df: pd.DataFrame) -> list[str]:
 
 def configurations(episodes: pd.DataFrame, families: dict[int, str] | None = None) -> dict[str, Configuration]:
     """The sweep's configurations in job order, keyed by a unique label: the method name, and
-    where two jobs share it, what differs between them ("NASh optimistic (physics)"), else the
-    job number.
+    where two share it, what differs between them ("NASh optimistic (physics)"), else the first job's
+    number. A configuration is the collection's ``configuration`` column (jobs equal but for seed
+    and shard: :mod:`dribble.replicates`), and each job its own in a table without one; its runs
+    pool, numbered over their (seed, run) pairs when it has several seeds (``Configuration.replicates``).
 
     ``families`` (by job): each job's family as its record says (``job.json``'s ``method_identity``,
     what a collection passes); a job without one gets what its plugins say (``identity.family_of``)."""
     columns.check(episodes.columns, "sweep")
     df = episodes if "job" in episodes.columns else episodes.assign(job=0)
-    first = df.sort_values("phase", key=lambda p: p != "train", kind="stable").drop_duplicates("job")
-    jobs = first.sort_values("job").reset_index(drop=True)  # one row per job, its training noise when it trained
+    pool = "configuration" if "configuration" in df.columns else "job"
+    first = df.sort_values("phase", key=lambda p: p != "train", kind="stable").drop_duplicates(pool)
+    jobs = first.sort_values("job").reset_index(drop=True)  # one row per configuration, its first job's
     labels = jobs["method"].astype(str).tolist()
     for method in jobs["method"][jobs["method"].duplicated()].unique():
         same = jobs.index[jobs["method"] == method]
-        candidates = [*swept_columns(jobs), *DISTINGUISHING]
+        candidates = [c for c in (*swept_columns(jobs), *DISTINGUISHING) if c not in REPLICATE_KEYS]
         differing = [c for c in candidates if c in jobs and jobs.loc[same, c].astype(str).nunique() > 1]
         if any(columns.is_swept(c) for c in differing):  # a swept value says it; noise and the like follow from it
             differing = [c for c in differing if columns.is_swept(c)]
@@ -123,14 +129,15 @@ def configurations(episodes: pd.DataFrame, families: dict[int, str] | None = Non
             for i in same:
                 labels[i] = f"{method} (job {jobs.at[i, 'job']})"
     out: dict[str, Configuration] = {}
-    parts = dict(tuple(df.groupby(["job", "phase"], sort=False, observed=True)))  # one pass over the table
+    parts = dict(tuple(df.groupby([pool, "phase"], sort=False, observed=True)))  # one pass over the table
     empty = df.iloc[:0]
     for i, row in jobs.iterrows():
         names = [str(row[k]) for k in ("learner", "transfer", "q_init", "source")]
         family = (families or {}).get(int(row["job"])) or family_of(*names)
-        out[labels[i]] = Configuration(labels[i], *names, str(row["profile"]),
-                                       parts.get((row["job"], "train"), empty), parts.get((row["job"], "test"), empty),
-                                       str(row.get("table2_row", "test")), family)
+        train, test, pairs = number_replicates(parts.get((row[pool], "train"), empty),
+                                               parts.get((row[pool], "test"), empty))
+        out[labels[i]] = Configuration(labels[i], *names, str(row["profile"]), train, test,
+                                       str(row.get("table2_row", "test")), family, pairs)
     return out
 
 
