@@ -86,7 +86,8 @@ def run_scores(train: pd.DataFrame, episodes: int) -> pd.Series:
     in ascending order; empty without training rows."""
     if train.empty:
         return pd.Series(dtype=float)
-    return pd.Series({int(r): best_run_score(g, episodes) for r, g in train.groupby("run", sort=True)},
+    needed = train[["run", "episode", "reward_x", "reward_y", "reward_theta"]]  # a group copies only what it reads
+    return pd.Series({int(r): best_run_score(g, episodes) for r, g in needed.groupby("run", sort=True)},
                      dtype=float).sort_index()
 
 
@@ -129,8 +130,10 @@ def configurations(episodes: pd.DataFrame, families: dict[int, str] | None = Non
             for i in same:
                 labels[i] = f"{method} (job {jobs.at[i, 'job']})"
     out: dict[str, Configuration] = {}
-    parts = dict(tuple(df.groupby([pool, "phase"], sort=False, observed=True)))  # one pass over the table
-    empty = df.iloc[:0]
+    # one pass over the table; a configuration's rows keep the declared columns (its swept values are in its label)
+    rows = df[[c for c in df.columns if c in columns.SWEEP_COLUMNS]]
+    parts = dict(tuple(rows.groupby([pool, "phase"], sort=False, observed=True)))
+    empty = rows.iloc[:0]
     for i, row in jobs.iterrows():
         names = [str(row[k]) for k in ("learner", "transfer", "q_init", "source")]
         family = (families or {}).get(int(row["job"])) or family_of(*names)
