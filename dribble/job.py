@@ -54,7 +54,8 @@ class Job:
         check_objective(cfg, self.plugins)
         from .loggers import TimedLogger
 
-        self.logger = TimedLogger(cfg, self.dir, self.dir.parent if job_num is not None else None)
+        self.logger = TimedLogger(cfg, self.dir, self.dir.parent if job_num is not None else None, self.method,
+                                  job_key(cfg) if (cfg.get("logger") or {}).get("dir") else "")
 
     def run(self) -> dict[str, Any]:
         t0 = time.perf_counter()

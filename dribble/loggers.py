@@ -5,9 +5,9 @@
 A logger is handed each run's per-episode table once the run is done (and the test protocol's
 once it is done), never a step: the compiled episodes run exactly as without it. Writers:
 
-- tensorboard: ``tensorboardX.SummaryWriter`` event files under ``JOB_DIR/tensorboard`` (no torch):
-  scalars ``PHASE/run_R/MEASURE`` per episode (the episode is the step), eps and beta of the training
-  schedule, and the flattened config as hparams;
+- tensorboard: tensorboardX event files (no torch), one run folder per replicate under
+  ``JOB_DIR/tensorboard`` (``METHOD__seedS__runR``): scalars ``PHASE/MEASURE`` per episode (the episode
+  is the step), eps and beta of the schedules, and the flattened config as hparams;
 - mlflow: MLflow's local file store, no server: ``SWEEP_OR_JOB_DIR/mlruns``, written in its own layout
   and formats without importing MLflow; one MLflow run per job (its flattened config as params, the
   per-episode measures averaged over its runs and those of its test as metrics ``train/MEASURE``,
@@ -77,45 +77,72 @@ class CSVLogger(Logger):
 
 
 class TensorBoardLogger(Logger):
-    """Event files of tensorboardX's protocol buffers, one event per episode holding every measure of it:
-    written in this process, without SummaryWriter's queue and one event per value (ten times slower)."""
+    """One TensorBoard run folder per replicate, as CleanRL's ``runs/NAME``: ``ROOT/METHOD__seedS__runR``
+    (``ROOT`` is ``JOB_DIR/tensorboard``, or ``dir`` with the job's key appended to each name), scalars
+    ``PHASE/MEASURE`` against the episode as the step, so ``tensorboard --logdir SWEEP_DIR`` draws a
+    configuration's seeds and runs over each other in one chart; each folder's ``hparams`` are the
+    config with the run's final-window means. A redone job replaces its folders, never appends to them.
 
-    def __init__(self, cfg: dict, job_dir: Path, out: Any):
+    Events are tensorboardX's protocol buffers, one event per episode holding every measure of it, written
+    in this process (without SummaryWriter's queue and one event per value: ten times slower)."""
+
+    def __init__(self, cfg: dict, job_dir: Path, out: Any, method: str, key: str):
         try:
             from tensorboardX.proto import event_pb2, summary_pb2
             from tensorboardX.record_writer import RecordWriter
         except ImportError:
             raise ConfigError("logger", "tensorboard", "tensorboardX installed (pip install 'dribble-rl[tracking]')") \
                 from None
-        import socket
-
-        self.event, self.summary, self.time = event_pb2.Event, summary_pb2.Summary, time.time
-        self.dir = Path(out) if out else Path(job_dir) / "tensorboard"
-        self.dir.mkdir(parents=True, exist_ok=True)
-        path = self.dir / f"events.out.tfevents.{int(time.time())}.{socket.gethostname()}.{os.getpid()}"
-        self.writer = RecordWriter(str(path))
-        self.writer.write(self.event(wall_time=time.time(), file_version="brain.Event:2").SerializeToString())
+        self.event, self.summary, self.time, self.record_writer = event_pb2.Event, summary_pb2.Summary, time.time, \
+            RecordWriter
+        self.root = Path(out) if out else Path(job_dir) / "tensorboard"
+        if not out:  # the job's own folder: whatever an earlier attempt of the job wrote goes
+            shutil.rmtree(self.root, ignore_errors=True)
+        self.root.mkdir(parents=True, exist_ok=True)
+        self.prefix = f"{re.sub(r'[^A-Za-z0-9_.-]+', '_', method)}__seed{cfg.get('seed', 0)}"
+        self.suffix = f"__{key[:8]}" if out else ""  # a shared folder: the job's own names
+        self.writers: dict[int, Any] = {}
+        self.finals: dict[int, dict[str, float]] = {}
         self.hparams = {k: v for k, v in flatten(cfg).items() if v is not None and k != "store"}
 
+    def folder(self, run: int) -> Path:
+        return self.root / f"{self.prefix}__run{run}{self.suffix}"
+
+    def _writer(self, run: int):
+        if run not in self.writers:  # a run's folder is made new: a redone job's events replace the old ones
+            import socket
+
+            folder = self.folder(run)
+            shutil.rmtree(folder, ignore_errors=True)
+            folder.mkdir(parents=True)
+            path = folder / f"events.out.tfevents.{int(time.time())}.{socket.gethostname()}.{os.getpid()}"
+            self.writers[run] = self.record_writer(str(path))
+            self.writers[run].write(self.event(wall_time=time.time(), file_version="brain.Event:2").SerializeToString())
+        return self.writers[run]
+
     def log_run(self, table, schedule=None):
-        value, now = self.summary.Value, self.time()
+        from .measures import final_window
+
+        value = self.summary.Value
         for (phase, run), rows in table.groupby(["phase", "run"], sort=False, observed=True):
-            columns = {f"{phase}/run_{run}/{m}": rows[m].to_numpy(dtype=float) for m in MEASURES}
-            columns.update({f"{phase}/run_{run}/{k}": np.asarray(v, dtype=float)[:len(rows)]
-                            for k, v in (schedule or {}).items()})
+            writer, now = self._writer(int(run)), self.time()
+            columns = {f"{phase}/{m}": rows[m].to_numpy(dtype=float) for m in MEASURES}
+            columns.update({f"{phase}/{k}": np.asarray(v, dtype=float)[:len(rows)] for k, v in (schedule or {}).items()})
             for e, step in enumerate(rows["episode"].to_numpy()):
                 values = [value(tag=tag, simple_value=float(col[e])) for tag, col in columns.items()]
-                self.writer.write(self.event(wall_time=now, step=int(step),
-                                             summary=self.summary(value=values)).SerializeToString())
-        self.writer.flush()
+                writer.write(self.event(wall_time=now, step=int(step), summary=self.summary(value=values)).SerializeToString())
+            writer.flush()
+            if phase == "train":  # the run's final window: episodes ceil(0.7 K)..K
+                late = rows[rows["episode"] >= final_window(int(rows["episode"].max()))[0]]
+                self.finals[int(run)] = {f"final/{m}": float(late[m].mean()) for m in MEASURES}
 
     def finish(self, record, files):
-        self.writer.close()
         from tensorboardX import SummaryWriter
 
-        with SummaryWriter(str(self.dir)) as w:  # the config as hparams, with the final values as metrics
-            final = {f"final/{k}": float(v) for k, v in (record.get("final") or {}).items()}
-            w.add_hparams(self.hparams, final or {"final/none": 0.0}, name="hparams")
+        for run, writer in self.writers.items():
+            writer.close()
+            with SummaryWriter(str(self.folder(run))) as w:  # the config as hparams, the run's final values as metrics
+                w.add_hparams(self.hparams, self.finals.get(run) or {"final/none": 0.0}, name="hparams")
 
 
 class MLflowLogger(Logger):
@@ -392,8 +419,9 @@ def _copy_artifact(src: Path, folder: Path) -> None:
     os.replace(tmp, folder / src.name)
 
 
-def make_logger(cfg, job_dir: Path, sweep_dir: Path | None) -> Logger:
-    """The job's logger from its ``logger`` config (checked: an unknown name is one line)."""
+def make_logger(cfg, job_dir: Path, sweep_dir: Path | None, method: str = "", key: str = "") -> Logger:
+    """The job's logger from its ``logger`` config (checked: an unknown name is one line); ``method`` and
+    ``key`` (the job's label and key) name a tracker's runs."""
     from omegaconf import OmegaConf
 
     node = cfg.get("logger") or {"name": "none"}
@@ -406,7 +434,7 @@ def make_logger(cfg, job_dir: Path, sweep_dir: Path | None) -> Logger:
         return CSVLogger(job_dir)
     plain = OmegaConf.to_container(cfg, resolve=False)
     if name == "tensorboard":
-        return TensorBoardLogger(plain, job_dir, node.get("dir"))
+        return TensorBoardLogger(plain, job_dir, node.get("dir"), method or "job", key or "")
     return MLflowLogger(plain, job_dir, node.get("dir"), sweep_dir)
 
 
@@ -414,9 +442,9 @@ class TimedLogger:
     """A job's logger, and the seconds the job spent in it (``job.json``'s ``logger_seconds``: what
     tracking cost), its making included."""
 
-    def __init__(self, cfg, job_dir: Path, sweep_dir: Path | None):
+    def __init__(self, cfg, job_dir: Path, sweep_dir: Path | None, method: str = "", key: str = ""):
         t0 = time.perf_counter()
-        self.logger = make_logger(cfg, job_dir, sweep_dir)
+        self.logger = make_logger(cfg, job_dir, sweep_dir, method, key)
         self.seconds = time.perf_counter() - t0
 
     def log_run(self, table: pd.DataFrame, schedule: dict[str, np.ndarray] | None = None) -> None:

@@ -16,23 +16,51 @@ JOB = ("learner.episodes=30", "runs=2", "evaluate.enabled=true", "evaluate.episo
        "store=null")
 
 
-def test_tensorboard_event_files_hold_every_episode(tmp_path):
-    pytest.importorskip("tensorboardX")
+def _tensorboard_runs(root):
+    """{run folder name: EventAccumulator} of every run folder under ``root``, as TensorBoard finds them."""
+    multiplexer = pytest.importorskip("tensorboard.backend.event_processing.event_multiplexer")
     accumulator = pytest.importorskip("tensorboard.backend.event_processing.event_accumulator")
+    runs = multiplexer.EventMultiplexer(size_guidance={accumulator.SCALARS: 0}).AddRunsFromDirectory(str(root))
+    runs.Reload()
+    return {name: runs.GetAccumulator(name) for name in runs.Runs()}
+
+
+def test_tensorboard_has_a_run_folder_per_replicate_holding_every_episode(tmp_path):
+    pytest.importorskip("tensorboardX")
     out = tmp_path / "job"
     proc = dribble(tmp_path, "logger=tensorboard", *JOB, f"hydra.run.dir={out}")
     assert proc.returncode == 0, proc.stderr[-3000:]
-    events = accumulator.EventAccumulator(str(out / "tensorboard"), size_guidance={accumulator.SCALARS: 0})
-    events.Reload()
+    runs = _tensorboard_runs(out / "tensorboard")
+    assert {"DL_zeros__seed0__run0", "DL_zeros__seed0__run1"} <= set(runs)
+    assert (out / "tensorboard" / "DL_zeros__seed0__run0" / "hparams").is_dir()
     episodes = load_table(out / "episodes.parquet")
     for (phase, run), rows in episodes.groupby(["phase", "run"], observed=True):
+        events = runs[f"DL_zeros__seed0__run{run}"]
         for m in MEASURES:
-            scalars = events.Scalars(f"{phase}/run_{run}/{m}")
+            scalars = events.Scalars(f"{phase}/{m}")
             assert [s.step for s in scalars] == rows["episode"].tolist()
             np.testing.assert_allclose([s.value for s in scalars], rows[m], rtol=1e-6)  # stored as float32
-    best = int(episodes.loc[episodes["phase"] == "test", "run"].iat[0])
-    assert len(events.Scalars("train/run_0/eps")) == 30 and len(events.Scalars(f"test/run_{best}/beta")) == 10
-    assert (out / "tensorboard" / "hparams").is_dir()
+    assert len(runs["DL_zeros__seed0__run0"].Scalars("train/eps")) == 30
+    assert len(runs["DL_zeros__seed0__run1"].Scalars("test/beta")) == 10
+
+    again = dribble(tmp_path, "logger=tensorboard", *JOB, "resume=false", "learner.episodes=20", f"hydra.run.dir={out}")
+    assert again.returncode == 0, again.stderr[-3000:]
+    for name, events in _tensorboard_runs(out / "tensorboard").items():  # replaced, not appended to
+        if not name.endswith("hparams"):
+            assert [s.step for s in events.Scalars("train/t_dp")] == list(range(1, 21)), name
+
+
+@pytest.mark.slow
+def test_tensorboard_overlays_a_seed_sweeps_replicates(tmp_path):
+    pytest.importorskip("tensorboardX")
+    sweep = tmp_path / "sweep"
+    proc = dribble(tmp_path, "-m", "seed=0,1", "logger=tensorboard", "learner.episodes=20", "runs=2", "store=null",
+                   "figures=false", f"hydra.sweep.dir={sweep}")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    runs = {name.split("/")[-1]: events for name, events in _tensorboard_runs(sweep).items()
+            if not name.endswith("hparams")}
+    assert set(runs) == {f"DL_zeros__seed{s}__run{r}" for s in (0, 1) for r in (0, 1)}
+    assert all(len(events.Scalars("train/t_dp")) == 20 for events in runs.values())  # one tag, one chart
 
 
 @pytest.mark.slow
