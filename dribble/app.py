@@ -243,6 +243,26 @@ class SweepProgress(Callback):
         log.info("%s: %s | sweep: %d done, %d failed%s", job, status, self.done, self.failed, remaining)
 
 
+class RunFolderLock(Callback):
+    """A single run's folder locked from before Hydra writes into it (its log, ``.hydra/``) to the run's
+    end: a second command into the same ``hydra.run.dir`` stops in one line and changes nothing there.
+    (A sweep's job folders are inside the sweep's own lock, and each job locks its folder in the task.)"""
+
+    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        from .locks import LockedError, hold
+
+        try:
+            hold(Path(config.hydra.run.dir), "job folder")
+        except LockedError as e:
+            print(f"dribble: error: {e}", file=sys.stderr)
+            raise SystemExit(1) from None  # not an Exception: Hydra would make it a warning and go on
+
+    def on_run_end(self, config: DictConfig, **kwargs: Any) -> None:
+        from .locks import let_go
+
+        let_go(Path(config.hydra.run.dir))
+
+
 class Terminated(BaseException):
     """SIGTERM, raised in the main thread like KeyboardInterrupt so the sweep unwinds and stops its workers."""
 

@@ -15,6 +15,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 LOCK_NAME = ".dribble.lock"
+_HELD: dict[Path, int] = {}  # folders this process holds by hold(): locked() inside them takes nothing more
 
 
 class LockedError(RuntimeError):
@@ -51,11 +52,25 @@ def release(fd: int | None) -> None:
 
 @contextmanager
 def locked(folder: Path, what: str = "folder"):
+    if Path(folder).resolve() in _HELD:  # this process holds it already (hold): it stays held
+        yield
+        return
     fd = acquire(folder, what)
     try:
         yield
     finally:
         release(fd)
+
+
+def hold(folder: Path, what: str = "folder") -> None:
+    """Lock ``folder`` until :func:`let_go` (or this process's end), :class:`LockedError` if another holds it."""
+    key = Path(folder).resolve()
+    if key not in _HELD:
+        _HELD[key] = acquire(folder, what)
+
+
+def let_go(folder: Path) -> None:
+    release(_HELD.pop(Path(folder).resolve(), None))
 
 
 @contextmanager

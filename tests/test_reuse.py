@@ -307,6 +307,29 @@ def test_an_older_record_without_checksums_is_redone(done_job):
 # -- 5. one writer per folder; collection checks every job against its record ------------------------------------
 
 @pytest.mark.slow
+def test_a_second_single_job_into_a_running_jobs_folder_stops_and_changes_nothing(tmp_path):
+    folder = tmp_path / "job"
+    first = subprocess.Popen([sys.executable, "-m", "dribble", "runs=3", "store=null", f"hydra.run.dir={folder}"],
+                             cwd=tmp_path, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True)
+    lock = folder / ".dribble.lock"
+    deadline = time.monotonic() + 120
+    while not (lock.exists() and lock.read_text().strip() == str(first.pid)) and time.monotonic() < deadline:
+        time.sleep(0.05)  # the first holds the folder (from before Hydra writes into it)
+    assert first.poll() is None, "the first job ended before the second started: make it longer"
+    second = dribble(["runs=1", "learner.episodes=10", "store=null", f"hydra.run.dir={folder}"], tmp_path, ok=False)
+    assert first.poll() is None, "the first job ended while the second ran: make it longer"
+    assert second.returncode == 1
+    assert second.stderr.strip().splitlines()[-1].startswith(f"dribble: error: job folder {folder} is in use by "
+                                                             f"another dribble process (PID {first.pid})")
+    assert first.wait(timeout=300) == 0
+    assert (folder / ".hydra" / "overrides.yaml").read_text().split() == ["-", "runs=3", "-", "store=null"]
+    log = (folder / "app.log").read_text()  # Hydra names a single run's log after the task: app.log
+    assert "runs 0..2" in log and "learner.episodes=10" not in log and "run 0 (runs 0..0)" not in log
+    assert read_json(folder / "job.json")["status"] == "ok"
+
+
+@pytest.mark.slow
 def test_racing_sweeps_never_mix_or_lose_a_jobs_rows(tmp_path):
     """Two sweeps into one folder, a fraction of a second apart: one runs, the other fails at once."""
     rounds, failures = 4, 0

@@ -32,6 +32,8 @@ hydra:
       _target_: dribble.collect.CollectCallback
     progress:
       _target_: dribble.app.SweepProgress
+    run_folder:
+      _target_: dribble.app.RunFolderLock
   job:
     chdir: false
   help:
