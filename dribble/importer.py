@@ -62,8 +62,49 @@ def sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+MAX_MAT_BYTES = 256 * 2**20  # what a .mat may decompress to: the authors' Q tables are well under 1 MB
+
+
+def decompressed_size(path: Path, limit: int) -> int:
+    """The bytes a MATLAB v5 ``.mat`` file's data elements hold once decompressed, counted without keeping
+    them and stopping past ``limit`` (a small file may inflate to gigabytes). Not a v5 file: 0 (scipy says why)."""
+    import struct
+    import zlib
+
+    with open(path, "rb") as f:
+        header = f.read(128)
+        if len(header) < 128 or header[126:128] not in (b"IM", b"MI"):
+            return 0
+        order = "<" if header[126:128] == b"IM" else ">"
+        total = 0
+        while total <= limit:
+            tag = f.read(8)
+            if len(tag) < 8:
+                break
+            kind, size = struct.unpack(order + "II", tag)
+            if kind >> 16:  # a small data element: its data is in its tag
+                total += kind >> 16
+                continue
+            if kind != 15:  # miCOMPRESSED; any other element is stored as it is
+                total += size
+                f.seek(size + (-size % 8), 1)
+                continue
+            inflate, left = zlib.decompressobj(), size
+            while left and total <= limit:
+                chunk = f.read(min(left, 1 << 16))
+                if not chunk:
+                    break
+                left -= len(chunk)
+                total += len(inflate.decompress(chunk, limit + 1 - total))
+                while inflate.unconsumed_tail and total <= limit:
+                    total += len(inflate.decompress(inflate.unconsumed_tail, limit + 1 - total))
+            f.seek(left, 1)
+    return total
+
+
 def read_mat(path: Path) -> dict[str, Any]:
-    """The variables of a ``.mat`` file, structs as nested dicts."""
+    """The variables of a ``.mat`` file, structs as nested dicts; one that would decompress to more than
+    :data:`MAX_MAT_BYTES` is refused before it is read."""
     try:
         import scipy.io
     except ImportError:
@@ -71,6 +112,9 @@ def read_mat(path: Path) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise MatImportError(f"{path}: no such file")
+    if decompressed_size(path, MAX_MAT_BYTES) > MAX_MAT_BYTES:
+        raise MatImportError(f"{path}: decompresses to more than {MAX_MAT_BYTES // 2**20} MB; a .mat of Q tables "
+                             "holds well under 1 MB (refused before reading it)")
     try:
         data = scipy.io.loadmat(path, simplify_cells=True)
     except NotImplementedError as e:  # MATLAB 7.3 files are HDF5

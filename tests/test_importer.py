@@ -145,6 +145,23 @@ def test_the_importer_refuses_what_is_not_an_original_table(tmp_path, capsys):
     assert not out.exists()
 
 
+def test_a_mat_that_inflates_past_the_bound_is_refused_before_it_is_read(tmp_path, capsys, monkeypatch):
+    qx, qy, qrot = tables()
+    fine = save_results(tmp_path / "fine.mat", qx, qy, qrot)
+    scipy.io.savemat(tmp_path / "bomb.mat", {"results": {"Qok_x": qx, "pad": np.zeros((1000, 1000))}},
+                     do_compression=True)  # 8 MB of zeros in a file of a few kB
+    assert (tmp_path / "bomb.mat").stat().st_size < 100_000
+    assert importer.decompressed_size(tmp_path / "bomb.mat", 2**40) > 8_000_000
+    assert importer.decompressed_size(tmp_path / "bomb.mat", 2**20) <= 2**20 + 2**16  # it stops at the bound
+    monkeypatch.setattr(importer, "MAX_MAT_BYTES", 4 * 2**20)
+    loads = []
+    monkeypatch.setattr(scipy.io, "loadmat", lambda *a, **k: loads.append(a) or {})
+    err = _error(capsys, tmp_path / "bomb.mat", "-o", tmp_path / "p.npz")
+    assert "bomb.mat: decompresses to more than 4 MB" in err and loads == []
+    monkeypatch.undo()
+    assert importer.decompressed_size(fine, 2**40) < 2**20  # the authors' layout is far below it
+
+
 def test_without_scipy_the_importer_says_how_to_install_it(tmp_path, capsys, monkeypatch):
     mat = save_results(tmp_path / "results.mat", *tables())
     monkeypatch.setitem(sys.modules, "scipy", None)
