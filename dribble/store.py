@@ -93,6 +93,23 @@ def save_policy_file(path: Path, data: bytes, config_yaml: str) -> None:
     atomic_write_text(path.with_suffix(".yaml"), config_yaml)
 
 
+STALE_TEMP_SECONDS = 600  # a write takes milliseconds: a temp file this old is a killed writer's
+
+
+def remove_stale_temp(folder: Path, age: float = STALE_TEMP_SECONDS) -> None:
+    """Remove the temp files (``results.atomic_writer``'s ``.NAME.*.tmp``) a killed write left in a store
+    folder; younger ones may be another process's write under way, and stay."""
+    import time
+
+    now = time.time()
+    for tmp in Path(folder).glob(".*.tmp"):
+        try:
+            if now - tmp.stat().st_mtime > age:
+                tmp.unlink()
+        except OSError:  # gone already, or not ours to remove
+            pass
+
+
 class RunStore:
     """The store folder (``store``) of one job's config: where its runs are looked up and kept."""
 
@@ -113,6 +130,7 @@ class RunStore:
         return self.folder / key / f"run_{run}.npz"
 
     def save(self, key: str, run: int, data: bytes, config_yaml: str) -> None:
+        remove_stale_temp(self.path(key, run).parent)
         save_policy_file(self.path(key, run), data, config_yaml)
         note = {"key": key, "fingerprint": fingerprint(self.cfg)}  # what made the config's latest run
         atomic_write_text(self.latest(run), json.dumps(note, sort_keys=True))

@@ -242,6 +242,21 @@ def test_a_foreign_store_entry_is_refused_and_retrained(compose_config, tmp_path
     assert meta["config"]["simulator"]["noise"] == 0.05
 
 
+def test_a_killed_writes_temp_files_in_the_store_are_removed_by_the_next_save(compose_config, tmp_path):
+    store = tmp_path / "store"
+    cfg = compose_config(*SMALL, f"store={store}", "resume=false")
+    slot = store / run_key(cfg, 0)
+    slot.mkdir(parents=True)
+    stale, fresh = slot / ".run_0.npz.abc123.tmp", slot / ".run_0.yaml.def456.tmp"
+    for f in (stale, fresh):
+        f.write_bytes(b"half a write")
+    old = time.time() - 3600
+    os.utime(stale, (old, old))  # killed an hour ago; the fresh one may be a write under way
+    Job(cfg, tmp_path / "job").run()
+    assert not stale.exists() and fresh.exists()
+    assert (slot / "run_0.npz").is_file()
+
+
 def test_a_stored_run_whose_config_differs_from_its_key_is_refused(compose_config, tmp_path, caplog):
     """A file whose header claims the slot's key but holds another config (edited by hand)."""
     from dribble.results import save_policy
