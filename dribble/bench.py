@@ -85,13 +85,15 @@ def bench_case(name: str, full_rates: dict[str, float]) -> str:
     ref_steps, ref_s = train(cfg, "reference", ref_episodes)
     fast_steps, fast_s = train(cfg, "fast", ref_episodes)
     assert fast_steps == ref_steps, "the two paths diverged"
-    full_steps, full_s = full_run(cfg)
+    both = "trace_update" in cfg.learner and cfg.simulator.name == "kinematic"  # eager, then lazy (the default)
+    run_cfg = compose([*overrides, "learner.trace_update=eager"]) if both else cfg
+    full_steps, full_s = full_run(run_cfg)
     ref_rate, fast_rate, full_rate = ref_steps / ref_s, fast_steps / fast_s, full_steps / full_s
     full_rates[name] = full_rate
     line = (f"{name:14s} fast {fast_rate:10,.0f} steps/s  reference {ref_rate:8,.0f} steps/s  "
             f"ratio {fast_rate / ref_rate:6.1f}x  (same {ref_steps:,} steps)  "
-            f"full run eager {full_rate:10,.0f} steps/s ({full_steps:,} steps)")
-    if "trace_update" in cfg.learner and cfg.simulator.name == "kinematic":
+            f"full run {run_cfg.learner.get('trace_update', ''):5s} {full_rate:10,.0f} steps/s ({full_steps:,} steps)")
+    if both:
         lazy_steps, lazy_s = full_run(compose([*overrides, "learner.trace_update=lazy"]))
         full_rates[name + "_lazy"] = lazy_steps / lazy_s  # the rates' ratio: with RBF the runs' steps differ
         lazy_rate = lazy_steps / lazy_s

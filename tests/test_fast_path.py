@@ -68,14 +68,14 @@ CASES = {
     "dl_sum_penalty": (["simulator.rx_penalty=sum"], 40),
     "source_only": (["learner=source_only", "source=slow", "simulator.noise=0.1"], 40),
     "paper_rbf": (["profile=paper", "transfer=nash", "q_init=optimistic", "simulator.noise=0.1"], 25),
-    # the lazy trace update: both paths run the same lazy functions
-    "dl_lazy": (["q_init=zeros", "learner.trace_update=lazy"], 40),
-    "dl_textbook_lazy": (["learner.reset_traces=true", "learner.bootstrap_terminal=false", "learner.trace_update=lazy"],
-                         40),
-    "nash_lazy": (NASH + ["learner.trace_update=lazy"], 40),
-    "rl_flc_lazy": (["learner=rl_flc", "learner.trace_update=lazy"], 20),
-    "paper_rbf_lazy": (["profile=paper", "transfer=nash", "q_init=optimistic", "simulator.noise=0.1",
-                        "learner.trace_update=lazy"], 25),
+    # the eager trace update (the cases above run the default, lazy): both paths run the same eager functions
+    "dl_eager": (["q_init=zeros", "learner.trace_update=eager"], 40),
+    "dl_textbook_eager": (["learner.reset_traces=true", "learner.bootstrap_terminal=false",
+                           "learner.trace_update=eager"], 40),
+    "nash_eager": (NASH + ["learner.trace_update=eager"], 40),
+    "rl_flc_eager": (["learner=rl_flc", "learner.trace_update=eager"], 20),
+    "paper_rbf_eager": (["profile=paper", "transfer=nash", "q_init=optimistic", "simulator.noise=0.1",
+                         "learner.trace_update=eager"], 25),
 }
 
 
@@ -95,9 +95,9 @@ def test_paper_profile_uses_rbf_features_on_the_fast_path(compose_config):
     assert choose_engine(p, "auto") is not None
 
 
-@pytest.mark.parametrize("overrides", [["q_init=zeros"], ["profile=paper"], ["learner.trace_update=lazy"],
-                                       ["profile=paper", "learner.trace_update=lazy"]],
-                         ids=["onehot", "rbf", "onehot_lazy", "rbf_lazy"])
+@pytest.mark.parametrize("overrides", [["q_init=zeros"], ["profile=paper"], ["learner.trace_update=eager"],
+                                       ["profile=paper", "learner.trace_update=eager"]],
+                         ids=["onehot", "rbf", "onehot_eager", "rbf_eager"])
 def test_results_do_not_depend_on_the_chunk_size(compose_config, overrides):
     cfg = compose_config(*overrides, "learner.episodes=30")
     whole = run(cfg, "fast", chunk=100)

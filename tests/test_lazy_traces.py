@@ -49,7 +49,7 @@ def final_means(cfg, runs: int) -> tuple[np.ndarray, list[np.ndarray]]:
 @pytest.mark.parametrize("case", CASES)
 def test_lazy_update_gives_the_eager_update_results(compose_config, case):
     overrides, runs, identical_share = CASES[case]
-    eager, eager_raw = final_means(compose_config(*overrides), runs)
+    eager, eager_raw = final_means(compose_config(*overrides, "learner.trace_update=eager"), runs)
     lazy, lazy_raw = final_means(compose_config(*overrides, "learner.trace_update=lazy"), runs)
     identical = sum(np.array_equal(a, b) for a, b in zip(eager_raw, lazy_raw))
     assert identical >= identical_share * runs, f"only {identical} of {runs} runs identical"

@@ -43,10 +43,11 @@ class SarsaConfig(LearnerConfig):
     # 1e-10 * alpha * |delta| / (1 - gamma * lambda) at most, changes nothing measurable (1e-13 gives the
     # same curves); the earlier 1e-4 did: DL's late %t_FS 21.8 against 16.7 on 100 runs (README).
     trace_cutoff: float = field(1e-10, check=nonneg, doc="traces below this are dropped (both paths)")
-    # eager is the update as written (and every earlier result); lazy defers each trace's share of
-    # the updates to a running sum, read when its Q value is (sarsa.py): a step's cost no longer
-    # grows with the number of live traces. Same algorithm, other roundings (README, "Speed").
-    trace_update: str = field("eager", check=one_of("eager", "lazy"),
+    # lazy (the default) defers each trace's share of the updates to a running sum, read when its Q value
+    # is (sarsa.py): a step's cost no longer grows with the number of live traces; eager is the update as
+    # written. Same algorithm, other roundings: in the original profile the episodes are identical, in the
+    # paper profile an exact tie between two actions can break the other way (README, "Speed").
+    trace_update: str = field("lazy", check=one_of("eager", "lazy"),
                               doc="eager: every live trace updates W each step; lazy: deferred to a running sum")
     reset_traces: bool = field(False, doc="clear traces at each episode start (textbook); the original keeps them")
     bootstrap_terminal: bool = field(True, doc="bootstrap on the terminal state, as the original; false: textbook")

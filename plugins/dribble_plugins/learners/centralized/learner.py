@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dribble import protocol
-from dribble.config import ConfigError
+from dribble.config import ConfigError, field
 from dribble.interfaces import Learner, has_kernel
 from dribble.registry import register
 
@@ -49,6 +49,9 @@ from . import kernel, spec
 @dataclass
 class CentralizedConfig(SarsaConfig):
     name: str = "centralized"
+    trace_update: str = field("eager", check=lambda v: None if v == "eager" else (
+        "eager with learner=centralized (the lazy update is the decentralized learners')"),
+        doc="eager only: the lazy update is the decentralized learners'")
 
 
 def trace_capacity(k_max: int, gl: float, cutoff: float, n_features: int, n_joint: int) -> int:
