@@ -378,6 +378,9 @@ def main() -> None:
     # joblib, submitit or ray the jobs ran in other processes.
     from .collect import LAST_SWEEP
 
+    from .collect import check_collected
+
+    check_collected(LAST_SWEEP)
     if LAST_SWEEP.get("error"):  # Hydra turns a callback's exception into a warning: fail here instead
         print(f"dribble: error: {LAST_SWEEP['error']}", file=sys.stderr)
         sys.exit(1)

@@ -143,7 +143,7 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
             raise CollectError(f"{sweep_dir / name}: refusing to replace a file a collection did not write")
     clear_collection(sweep_dir)
     before = _files(sweep_dir)
-    tables, jobs, configs = read_jobs(sweep_dir)
+    tables, jobs, configs, records = read_jobs(sweep_dir)
     atomic_write_text(sweep_dir / MANIFEST, json.dumps({"status": "writing", "jobs": [r["job"] for r in jobs]}))
     swept = add_swept(tables, jobs, configs)
     add_configuration(tables, jobs, configs)
@@ -167,13 +167,25 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
         write_study(sweep_dir, jobs_df, list(swept), episodes)
     write_manifest(sweep_dir, before, jobs)
     log.info("collected %s: %d jobs ok, %d failed or unfinished", sweep_dir, summary["ok"], len(failed))
+    track(sweep_dir, configs, records, failed=bool(failed))
     return summary
 
 
-def read_jobs(sweep_dir: Path) -> tuple[list[pd.DataFrame], list[dict], dict[int, dict]]:
-    """Every job folder's row of ``jobs.csv``; the tables of the ok ones (each checked against its record)
-    and their configs."""
-    tables, jobs, configs = [], [], {}
+def track(sweep_dir: Path, configs: dict[int, dict], records: dict[int, dict], failed: bool) -> None:
+    """The ok jobs logged to the tracker their config names that is logged at collection (``logger=mlflow``:
+    :mod:`dribble.mlflow_tracking`), after the sweep's own files are complete."""
+    jobs = [(sweep_dir / str(job), records[job], cfg) for job, cfg in sorted(configs.items())
+            if ((cfg.get("logger") or {}).get("name")) == "mlflow" and job in records]
+    if jobs:
+        from .mlflow_tracking import log_sweep
+
+        log.info("%s", log_sweep(sweep_dir, jobs, failed))
+
+
+def read_jobs(sweep_dir: Path) -> tuple[list[pd.DataFrame], list[dict], dict[int, dict], dict[int, dict]]:
+    """Every job folder's row of ``jobs.csv``; the tables of the ok ones (each checked against its record),
+    their configs and their records."""
+    tables, jobs, configs, records = [], [], {}, {}
     for d in job_dirs(sweep_dir):
         row = {"job": int(d.name), "dir": d.name, "configuration": None, "status": "incomplete", "error": ""}
         record = job_row(d, row)
@@ -186,10 +198,11 @@ def read_jobs(sweep_dir: Path) -> tuple[list[pd.DataFrame], list[dict], dict[int
                 df.insert(0, "job", int(d.name))
                 tables.append(as_categories(df))
                 configs[int(d.name)] = table_meta(d / "episodes.parquet").get("config") or {}
+                records[int(d.name)] = record
             except (ResultFileError, FileNotFoundError) as e:
                 row.update(status="failed", error=str(e))
         jobs.append(row)
-    return tables, jobs, configs
+    return tables, jobs, configs, records
 
 
 def job_row(d: Path, row: dict) -> dict | None:
@@ -343,6 +356,7 @@ class CollectCallback(Callback):
         from .locks import LockedError, acquire
 
         LAST_SWEEP.clear()
+        LAST_SWEEP["collecting"] = str(config.hydra.sweep.dir)  # until collect() says what it collected
         try:
             self.lock = acquire(Path(config.hydra.sweep.dir), "sweep folder")
         except LockedError as e:  # SystemExit passes Hydra's callback guard: nothing of this sweep runs
@@ -356,7 +370,6 @@ class CollectCallback(Callback):
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         from .locks import release
-        from .loggers import end_sweep
 
         try:
             summary = collect(Path(config.hydra.sweep.dir), figures=bool(config.get("figures", True)), into=LAST_SWEEP,
@@ -366,13 +379,16 @@ class CollectCallback(Callback):
             LAST_SWEEP["error"] = f"collecting {config.hydra.sweep.dir} failed: {describe_error(e)}"
             log.error("%s", LAST_SWEEP["error"])
         finally:
-            try:
-                end_sweep(config, Path(config.hydra.sweep.dir), failed=bool(LAST_SWEEP.get("failed") or
-                                                                             LAST_SWEEP.get("error")))
-            except OSError as e:  # the sweep's results stand; its tracker run stays RUNNING
-                log.error("ending the sweep's MLflow run failed: %s", describe_error(e))
             release(self.lock)
             self.lock = None
+
+
+def check_collected(state: dict[str, Any]) -> None:
+    """A sweep whose collection never ran to its first write (its callback raised before, which Hydra only
+    warns about) gets an error in ``state``, so the command does not end 0 without its tables."""
+    if state.get("collecting") and not state.get("error") and "sweep_dir" not in state:
+        state["error"] = (f"the sweep in {state['collecting']} was not collected (see the warning above); its jobs' "
+                          f"results stand: dribble-collect {state['collecting']}")
 
 
 def describe_error(e: BaseException) -> str:

@@ -416,6 +416,20 @@ def test_collect_refuses_a_table_that_is_not_its_records(done_job, tmp_path_fact
 
 # -- 6. dribble-collect touches only sweep folders and its own files ---------------------------------------------
 
+def test_a_sweep_whose_collection_never_started_is_an_error():
+    from dribble.collect import check_collected
+
+    state = {"collecting": "/x/sweep"}  # the callback raised before collect() (Hydra only warns)
+    check_collected(state)
+    assert state["error"].startswith("the sweep in /x/sweep was not collected") and "dribble-collect /x/sweep" in state["error"]
+    done = {"collecting": "/x/sweep", "sweep_dir": "/x/sweep", "failed": []}
+    check_collected(done)
+    assert "error" not in done
+    failed = {"collecting": "/x/sweep", "error": "collecting /x/sweep failed: disk full"}
+    check_collected(failed)
+    assert failed["error"] == "collecting /x/sweep failed: disk full"  # its own error is kept
+
+
 def test_collect_refuses_a_job_folder_and_deletes_nothing(done_job, capsys):
     _, job_dir = done_job
     before = sorted(p.name for p in job_dir.rglob("*"))
