@@ -48,6 +48,7 @@ def kill_in_the_middle_of_a_job(command: list[str], sweep_dir: Path, need_comple
         proc.wait()
 
 
+@pytest.mark.faults
 @pytest.mark.slow
 @pytest.mark.parametrize("name", [launcher("basic"), launcher("joblib")])
 def test_a_killed_sweep_resumes_to_the_table_of_an_uninterrupted_one(tmp_path, name):
@@ -77,6 +78,7 @@ def test_a_killed_sweep_resumes_to_the_table_of_an_uninterrupted_one(tmp_path, n
     pd.testing.assert_frame_equal(load_table(resumed / "episodes.parquet"), load_table(uninterrupted / "episodes.parquet"))
 
 
+@pytest.mark.faults
 @pytest.mark.slow
 @pytest.mark.parametrize("name", [launcher("basic"), launcher("joblib")])
 def test_a_failing_job_is_recorded_and_named_and_the_others_are_collected(tmp_path, name):
@@ -136,6 +138,7 @@ def install_failing_plugin(root: Path) -> dict:
     return {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(root), os.environ.get("PYTHONPATH")]))}
 
 
+@pytest.mark.faults
 @pytest.mark.slow
 @pytest.mark.parametrize("name", [launcher("joblib"), launcher("submitit_local")])
 def test_a_plugin_that_raises_in_a_worker_fails_its_job_only(tmp_path, name):
@@ -193,6 +196,7 @@ def test_resume_false_redoes_a_complete_job(small_job, compose_config):
     assert completed(compose_config("learner.episodes=20", "runs=2", "store=null", "resume=false"), job_dir) is None
 
 
+@pytest.mark.faults
 def test_a_rerun_starts_from_a_clean_folder(compose_config, tmp_path):
     """Leftovers of a killed or different earlier run (more runs, temp files, a stale record) go."""
     big = compose_config("learner.episodes=20", "runs=3", "store=null", "figures=false")
@@ -212,6 +216,7 @@ def test_a_rerun_starts_from_a_clean_folder(compose_config, tmp_path):
     assert completed(small, tmp_path) == read_json(tmp_path / "job.json")
 
 
+@pytest.mark.faults
 def test_job_records_mark_completeness_last(compose_config, tmp_path, monkeypatch):
     """A job killed while writing its table leaves no job.json, so it reads as incomplete."""
     import dribble.job_table
@@ -229,6 +234,7 @@ def test_job_records_mark_completeness_last(compose_config, tmp_path, monkeypatc
     assert completed(cfg, tmp_path) is None
 
 
+@pytest.mark.faults
 def test_a_full_disk_reports_the_jobs_first_error_not_the_failure_records(compose_config, tmp_path, monkeypatch):
     import errno
 
@@ -260,6 +266,7 @@ def children(pid: int) -> list[int]:
     return out
 
 
+@pytest.mark.faults
 @pytest.mark.slow
 def test_workers_stop_when_their_launcher_is_killed_and_the_rerun_resumes(tmp_path):
     from dribble.watchdog import alive

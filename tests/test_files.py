@@ -118,6 +118,7 @@ def test_a_job_writes_its_config_into_policies_and_tables(compose_config, tmp_pa
 
 # -- files that cannot be trusted ------------------------------------------------------------------------
 
+@pytest.mark.faults
 @pytest.mark.parametrize("keep", [0, 10, 0.5, -1])
 def test_truncated_files_are_refused(policy, table, keep):
     for path, load in ((policy, load_policy), (table, load_table)):
@@ -128,6 +129,7 @@ def test_truncated_files_are_refused(policy, table, keep):
             load(path)
 
 
+@pytest.mark.faults
 @pytest.mark.parametrize("kind", ["policy", "table"])
 def test_a_flipped_byte_is_refused_or_harmless(policy, table, kind):
     """No single corrupted byte gives different data: the loader refuses, or the byte did not matter."""
@@ -248,6 +250,7 @@ def test_object_arrays_are_never_written(tmp_path):
 
 # -- atomic writes --------------------------------------------------------------------------------------
 
+@pytest.mark.faults
 def test_a_failed_write_leaves_the_old_file(tmp_path):
     path = tmp_path / "job.json"
     path.write_text("old")

@@ -25,6 +25,7 @@ def _tensorboard_runs(root):
     return {name: runs.GetAccumulator(name) for name in runs.Runs()}
 
 
+@pytest.mark.faults
 def test_tensorboard_has_a_run_folder_per_replicate_holding_every_episode(tmp_path):
     pytest.importorskip("tensorboardX")
     out = tmp_path / "job"
@@ -73,6 +74,7 @@ def _mlflow_jobs(folder):
     return client, parents, {r.info.run_name: r for r in runs if "mlflow.parentRunId" in r.data.tags}
 
 
+@pytest.mark.faults
 @pytest.mark.slow
 def test_mlflow_runs_of_a_sweep_are_nested_hold_every_episode_and_are_replaced_when_redone(tmp_path):
     pytest.importorskip("mlflow")

@@ -142,6 +142,7 @@ def test_a_method_sets_its_plugins_and_learning_noise(compose_config, method, no
 
 
 @pytest.mark.slow
+@pytest.mark.faults
 def test_a_collection_lists_what_it_wrote_and_a_failed_one_leaves_nothing_stale(sweep, tmp_path, monkeypatch):
     import json
     import shutil

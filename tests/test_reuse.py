@@ -222,6 +222,7 @@ def test_the_kernel_cache_digest_covers_the_packages_of_the_records_compiled_in(
 
 # -- 3. a stored run must be the run of the slot it is found in -------------------------------------------------
 
+@pytest.mark.faults
 def test_a_foreign_store_entry_is_refused_and_retrained(compose_config, tmp_path, caplog):
     store = tmp_path / "store"
     low = compose_config(*SMALL, "simulator.noise=0.05", f"store={store}")
@@ -242,6 +243,7 @@ def test_a_foreign_store_entry_is_refused_and_retrained(compose_config, tmp_path
     assert meta["config"]["simulator"]["noise"] == 0.05
 
 
+@pytest.mark.faults
 def test_a_killed_writes_temp_files_in_the_store_are_removed_by_the_next_save(compose_config, tmp_path):
     store = tmp_path / "store"
     cfg = compose_config(*SMALL, f"store={store}", "resume=false")
@@ -283,6 +285,7 @@ def done_job(compose_config, tmp_path):
     return cfg, tmp_path
 
 
+@pytest.mark.faults
 @pytest.mark.parametrize("name", ["episodes.parquet", "policies/run_0.npz", "policies/run_1.yaml"])
 @pytest.mark.parametrize("damage", ["truncate", "flip"])
 def test_a_complete_job_with_a_damaged_file_is_redone(done_job, name, damage):
@@ -321,6 +324,7 @@ def test_an_older_record_without_checksums_is_redone(done_job):
 
 # -- 5. one writer per folder; collection checks every job against its record ------------------------------------
 
+@pytest.mark.faults
 @pytest.mark.slow
 def test_a_second_single_job_into_a_running_jobs_folder_stops_and_changes_nothing(tmp_path):
     folder = tmp_path / "job"
@@ -344,6 +348,7 @@ def test_a_second_single_job_into_a_running_jobs_folder_stops_and_changes_nothin
     assert read_json(folder / "job.json")["status"] == "ok"
 
 
+@pytest.mark.faults
 @pytest.mark.slow
 def test_racing_sweeps_never_mix_or_lose_a_jobs_rows(tmp_path):
     """Two sweeps into one folder, a fraction of a second apart: one runs, the other fails at once."""
@@ -376,6 +381,7 @@ def test_racing_sweeps_never_mix_or_lose_a_jobs_rows(tmp_path):
     assert failures >= 1  # the lock was exercised, not only sweeps that happened not to overlap
 
 
+@pytest.mark.faults
 def test_a_locked_folder_fails_at_once_naming_it_and_the_holder(tmp_path):
     from dribble.locks import LockedError, acquire, locked, release
 
@@ -416,6 +422,7 @@ def test_collect_refuses_a_table_that_is_not_its_records(done_job, tmp_path_fact
 
 # -- 6. dribble-collect touches only sweep folders and its own files ---------------------------------------------
 
+@pytest.mark.faults
 def test_a_sweep_whose_collection_never_started_is_an_error():
     from dribble.collect import check_collected
 
@@ -440,6 +447,7 @@ def test_collect_refuses_a_job_folder_and_deletes_nothing(done_job, capsys):
     assert sorted(p.name for p in job_dir.rglob("*")) == before
 
 
+@pytest.mark.faults
 def test_collect_refuses_a_sweep_folder_a_running_sweep_holds(done_job, tmp_path_factory, capsys):
     """A sweep holds its folder's lock until its own collection is written: dribble-collect meanwhile
     refuses in one line and writes nothing, then collects once the lock is free."""
@@ -461,6 +469,7 @@ def test_collect_refuses_a_sweep_folder_a_running_sweep_holds(done_job, tmp_path
     assert (sweep / "episodes.parquet").exists()
 
 
+@pytest.mark.faults
 def test_collect_never_replaces_a_table_it_did_not_write(done_job, tmp_path_factory, capsys):
     _, job_dir = done_job
     sweep = tmp_path_factory.mktemp("sweep")
@@ -494,6 +503,7 @@ os.fsync = fsync
 '''
 
 
+@pytest.mark.faults
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["summary.md", "episodes.csv", "fig2_dl.pdf"])
 def test_a_full_disk_during_collection_fails_the_command_naming_the_file(tmp_path, name):
@@ -511,6 +521,7 @@ def test_a_full_disk_during_collection_fails_the_command_naming_the_file(tmp_pat
     assert not (sweep / name).exists() and not list(sweep.glob(f".{name}.*"))  # no truncated file
 
 
+@pytest.mark.faults
 @pytest.mark.slow
 def test_a_sweep_folder_that_cannot_be_locked_stops_the_sweep_in_one_line(tmp_path):
     (tmp_path / "a_file").write_text("")  # no folder can be made under a file (root may write anywhere else)
@@ -598,6 +609,7 @@ def _wait_for_a_running_job(sweep: Path, proc: subprocess.Popen) -> None:
     raise AssertionError("no job started")
 
 
+@pytest.mark.faults
 @pytest.mark.slow
 @pytest.mark.parametrize("name", [launcher("joblib")])
 def test_sigterm_to_a_joblib_sweep_stops_its_workers(tmp_path, name):
@@ -623,6 +635,7 @@ def test_sigterm_to_a_joblib_sweep_stops_its_workers(tmp_path, name):
             proc.wait()
 
 
+@pytest.mark.faults
 @pytest.mark.slow
 def test_ctrl_c_prints_one_line(tmp_path):
     sweep = tmp_path / "sweep"
