@@ -179,6 +179,11 @@ def check_sweep(config: DictConfig) -> None:
     from .job_checks import check_top_level
     from .runner import plugin_config
 
+    shards, sweeper = config.get("shards"), config.hydra.sweeper.get("_target_")
+    if isinstance(shards, int) and shards > 1 and sweeper != BASIC_SWEEPER:  # its shard=range(...) is no sweep there
+        print(f"dribble: error: shards={shards}: expected 1 with the sweeper {sweeper} (shards are jobs of the basic "
+              "sweeper); no job of the sweep was run", file=sys.stderr)
+        raise SystemExit(1)
     jobs = sweep_jobs(config)
     if not jobs or len(jobs) < 2 or not GlobalHydra.instance().is_initialized():
         return

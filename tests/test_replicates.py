@@ -118,3 +118,16 @@ def test_the_scaling_bench_checks_the_pooled_table_against_one_job():
 
     lines = bench_scale(4, 2, ["learner.episodes=20"])
     assert lines[-1].startswith("scale speed-up") and "equals the one job's row for row" in lines[-1], lines
+
+
+@pytest.mark.slow
+def test_shards_with_another_sweeper_are_refused_before_any_job(tmp_path):
+    pytest.importorskip("hydra_plugins.hydra_optuna_sweeper")
+    import subprocess
+
+    out = subprocess.run([*dribble_command(), "experiment=tune_slow_source", "shards=2", "runs=2", "store=null",
+                          f"hydra.sweep.dir={tmp_path / 'sweep'}"], cwd=tmp_path, capture_output=True, text=True,
+                         timeout=300, stdin=subprocess.DEVNULL)
+    assert out.returncode == 1
+    assert out.stderr.strip().splitlines()[-1].startswith("dribble: error: shards=2: expected 1 with the sweeper")
+    assert not list((tmp_path / "sweep").glob("[0-9]*"))  # no job ran
