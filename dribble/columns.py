@@ -65,6 +65,7 @@ MEASURE_COLUMNS = _columns(
     ("termination", "category", MEASURE, "why the episode ended (dribble.interfaces.TERMINATIONS)"),
 )
 EPISODE_COLUMNS = {**IDENTITY_COLUMNS, **RUN_COLUMNS, **MEASURE_COLUMNS}  # a job's table, in its order
+FLOAT_MEASURES = tuple(c.name for c in MEASURE_COLUMNS.values() if c.dtype == "float64")  # what trackers log
 CONFIGURATION = ("configuration", "int64", COLLECT,
                  "the configuration the job's runs belong to, from 0: jobs equal but for seed and shard share one "
                  "(dribble.replicates)")

@@ -17,10 +17,8 @@ once it is done), never a step: the compiled episodes run exactly as without it.
 from __future__ import annotations
 
 import os
-import posixpath
 import re
 import shutil
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,8 +30,7 @@ import pandas as pd
 from . import columns
 from .config import ConfigError, flatten
 
-MEASURES = tuple(c.name for c in columns.MEASURE_COLUMNS.values()  # every float measure of an episode
-                 if c.dtype == "float64")
+MEASURES = columns.FLOAT_MEASURES  # every float measure of an episode
 LOGGERS = ("none", "csv", "tensorboard", "mlflow")
 
 
@@ -148,10 +145,10 @@ class MLflowLogger(Logger):
     job starts: MLflow installed, the experiment name and the params MLflow takes."""
 
     def __init__(self, cfg: dict, job_dir: Path, sweep_dir: Path | None):
-        from .mlflow_tracking import check_installed
+        from .mlflow_tracking import check_installed, experiment_name, params
 
         check_installed()
-        _experiment_name(cfg), _params(cfg)  # refused now, not after the job
+        experiment_name(cfg), params(cfg)  # refused now, not after the job
         self.cfg, self.job_dir, self.single = cfg, Path(job_dir), sweep_dir is None
         self.tables: list[pd.DataFrame] = []
 
@@ -164,41 +161,6 @@ class MLflowLogger(Logger):
             from .mlflow_tracking import Tracker
 
             Tracker(self.cfg, self.job_dir, None).log_job(self.job_dir, record, self.cfg, self.tables)
-
-
-_NAME = re.compile(r"[/\w.\- :]*")  # the characters of a name MLflow accepts (mlflow.utils.validation)
-
-
-def _context_tags() -> dict[str, str]:
-    """The tags ``mlflow.start_run`` adds from its default context (user, entry point, source type); not
-    the git context's, which reads the repository with GitPython."""
-    import getpass
-
-    try:
-        user = getpass.getuser()
-    except (KeyError, OSError):  # no login name and no passwd entry
-        user = "unknown"
-    return {"mlflow.user": user, "mlflow.source.name": sys.argv[0] if sys.argv and sys.argv[0] else "<console>",
-            "mlflow.source.type": "LOCAL"}
-
-
-def _experiment_name(cfg: dict) -> str:
-    name = str(cfg.get("experiment_name", "default"))
-    if not name.strip() or len(name) > 500:
-        raise ConfigError("experiment_name", name, "an MLflow experiment name: not blank, at most 500 characters")
-    return name
-
-
-def _params(cfg: dict) -> dict[str, str]:
-    """The flattened config as params (key[:250], str(value)[:500], ``store`` left out); a key MLflow
-    would refuse (it then fails on the whole batch) is refused here."""
-    params = {k[:250]: str(v)[:500] for k, v in flatten(cfg).items() if k != "store"}
-    for key, value in params.items():
-        norm = posixpath.normpath(key)
-        if not _NAME.fullmatch(key) or norm != key or norm == "." or norm.startswith(("..", "/")):
-            raise ConfigError(key, value, "a key MLflow takes as a param name: letters, digits, _ - . : / and "
-                                          "spaces, a relative path without empty, '.' or '..' parts")
-    return params
 
 
 def make_logger(cfg, job_dir: Path, sweep_dir: Path | None, method: str = "", key: str = "") -> Logger:

@@ -20,17 +20,57 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import logging
+import posixpath
+import re
+import sys
 import time
 from pathlib import Path
 from typing import Any, Iterable
 
 import pandas as pd
 
-from .config import ConfigError
+from . import columns
+from .config import ConfigError, flatten
 
 log = logging.getLogger("dribble")
 BATCH_METRICS, BATCH_PARAMS = 1000, 100  # MLflow's limits on one log_batch
+MEASURES = columns.FLOAT_MEASURES
 DB_NAME, ARTIFACTS = "mlflow.db", "mlartifacts"
+
+
+_NAME = re.compile(r"[/\w.\- :]*")  # the characters of a name MLflow accepts (mlflow.utils.validation)
+
+
+def context_tags() -> dict[str, str]:
+    """The tags ``mlflow.start_run`` adds from its default context (user, entry point, source type); not
+    the git context's, which reads the repository with GitPython."""
+    import getpass
+
+    try:
+        user = getpass.getuser()
+    except (KeyError, OSError):  # no login name and no passwd entry
+        user = "unknown"
+    return {"mlflow.user": user, "mlflow.source.name": sys.argv[0] if sys.argv and sys.argv[0] else "<console>",
+            "mlflow.source.type": "LOCAL"}
+
+
+def experiment_name(cfg: dict) -> str:
+    name = str(cfg.get("experiment_name", "default"))
+    if not name.strip() or len(name) > 500:
+        raise ConfigError("experiment_name", name, "an MLflow experiment name: not blank, at most 500 characters")
+    return name
+
+
+def params(cfg: dict) -> dict[str, str]:
+    """The flattened config as params (key[:250], str(value)[:500], ``store`` left out); a key MLflow
+    would refuse (it then fails on the whole batch) is refused here."""
+    params = {k[:250]: str(v)[:500] for k, v in flatten(cfg).items() if k != "store"}
+    for key, value in params.items():
+        norm = posixpath.normpath(key)
+        if not _NAME.fullmatch(key) or norm != key or norm == "." or norm.startswith(("..", "/")):
+            raise ConfigError(key, value, "a key MLflow takes as a param name: letters, digits, _ - . : / and "
+                                          "spaces, a relative path without empty, '.' or '..' parts")
+    return params
 
 
 def check_installed() -> None:
@@ -56,8 +96,6 @@ def _series(tables: list[pd.DataFrame], phase: str, now: int) -> list:
     """Metrics ``PHASE/MEASURE`` of each episode, averaged over the tables' runs, the episode as the step."""
     from mlflow.entities import Metric
 
-    from .loggers import MEASURES
-
     rows = [t[t["phase"] == phase] for t in tables]
     rows = [r for r in rows if len(r)]
     if not rows:
@@ -79,12 +117,10 @@ class Tracker:
         check_installed()
         from mlflow import MlflowClient
 
-        from .loggers import _context_tags, _experiment_name
-
         node = cfg.get("logger") or {}
         self.uri = tracking_uri(node, folder)
         self.client = MlflowClient(tracking_uri=self.uri)
-        name = _experiment_name(cfg)
+        name = experiment_name(cfg)
         found = self.client.get_experiment_by_name(name)
         if found is None:
             location = None if node.get("tracking_uri") else (Path(node.get("dir") or folder).resolve() / ARTIFACTS).as_uri()
@@ -93,7 +129,7 @@ class Tracker:
             raise ConfigError("experiment_name", name, f"an MLflow experiment not deleted at {self.uri} (restore it)")
         else:
             self.experiment = found.experiment_id
-        self.context = _context_tags()
+        self.context = context_tags()
         self.parent = self._sweep_run(Path(sweep_dir)) if sweep_dir else None
 
     def _find(self, key: str, value: str) -> list:
@@ -111,8 +147,6 @@ class Tracker:
         """The job's run (replacing one of an earlier attempt); False when a run of this very job is there."""
         from mlflow.entities import Param, RunTag
 
-        from .loggers import _params
-
         job_dir = Path(job_dir)
         old = self._find("dribble.job", _tag(job_dir))
         if any(r.data.tags.get("dribble.key") == record.get("key") and r.info.status == "FINISHED" for r in old):
@@ -124,8 +158,8 @@ class Tracker:
         if self.parent:
             tags["mlflow.parentRunId"] = self.parent
         run_id = self.client.create_run(self.experiment, run_name=job_dir.name, tags=tags).info.run_id
-        params = [Param(k, v) for k, v in _params(cfg).items()]
-        for batch in _batches(params, BATCH_PARAMS):
+        values = [Param(k, v) for k, v in params(cfg).items()]
+        for batch in _batches(values, BATCH_PARAMS):
             self.client.log_batch(run_id, params=batch)
         now = int(time.time() * 1000)
         metrics = _series(tables, "train", now) + _series(tables, "test", now)

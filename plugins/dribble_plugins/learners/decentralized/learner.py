@@ -75,10 +75,16 @@ class DecentralizedLearner(Learner):
         self._fresh_traces()
 
     def _fresh_traces(self):
-        """Dense traces (eager reference path), or the lazy traces both paths share."""
+        """Dense traces (eager reference path), or the lazy traces both paths share (made when first used:
+        they hold every (feature, action) pair, so a job's memory check comes before they fill memory)."""
         self.E = np.zeros_like(self.W)
-        if self.lazy:
-            self.traces = sarsa.sparse_traces(3, self.n_features, self.W.shape[2], lazy=True)
+        self._traces = None
+
+    @property
+    def traces(self):
+        if self._traces is None and self.lazy:
+            self._traces = sarsa.sparse_traces(3, self.n_features, self.W.shape[2], lazy=True)
+        return self._traces
 
     @property
     def lazy(self) -> bool:
@@ -86,7 +92,7 @@ class DecentralizedLearner(Learner):
 
     def table(self) -> np.ndarray:
         """The Q tables the agents read: W, with the lazy update's pending shares."""
-        return sarsa.lazy_table(self.W, self.traces) if self.lazy else self.W
+        return sarsa.lazy_table(self.W, self._traces) if self.lazy and self._traces is not None else self.W
 
     def policy(self):
         return {"W": self.table(), "fspec": feat.as_array(self.fspec), "grids": self.grids,
