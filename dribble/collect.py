@@ -18,7 +18,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from . import columns
-from .config import flatten
+from .config import flatten, summarize
 from .identity import PLUGIN_KINDS
 from .results import ResultFileError, atomic_write_text, file_digest, load_table, read_json, save_table, table_meta
 from .replicates import pool_ids, pooled_order
@@ -172,14 +172,18 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
 
 
 def track(sweep_dir: Path, configs: dict[int, dict], records: dict[int, dict], failed: bool) -> None:
-    """The ok jobs logged to the tracker their config names that is logged at collection (``logger=mlflow``:
-    :mod:`dribble.mlflow_tracking`), after the sweep's own files are complete."""
+    """Log the ok jobs whose tracker logs at collection (``logger=mlflow``: :mod:`dribble.mlflow_tracking`),
+    once the sweep's own files are complete; a tracker's failure says so and that the tables stand."""
     jobs = [(sweep_dir / str(job), records[job], cfg) for job, cfg in sorted(configs.items())
             if ((cfg.get("logger") or {}).get("name")) == "mlflow" and job in records]
     if jobs:
         from .mlflow_tracking import log_sweep
 
-        log.info("%s", log_sweep(sweep_dir, jobs, failed))
+        try:
+            log.info("%s", log_sweep(sweep_dir, jobs, failed))
+        except Exception as e:
+            raise CollectError(f"logger=mlflow: logging the sweep failed ({type(e).__name__}: {summarize(e)}); "
+                               f"its tables in {sweep_dir} are complete") from e
 
 
 def read_jobs(sweep_dir: Path) -> tuple[list[pd.DataFrame], list[dict], dict[int, dict], dict[int, dict]]:
