@@ -36,8 +36,6 @@ log = logging.getLogger("dribble")
 BATCH_METRICS, BATCH_PARAMS = 1000, 100  # MLflow's limits on one log_batch
 MEASURES = columns.FLOAT_MEASURES
 DB_NAME, ARTIFACTS = "mlflow.db", "mlartifacts"
-
-
 _NAME = re.compile(r"[/\w.\- :]*")  # the characters of a name MLflow accepts (mlflow.utils.validation)
 
 
@@ -64,13 +62,13 @@ def experiment_name(cfg: dict) -> str:
 def params(cfg: dict) -> dict[str, str]:
     """The flattened config as params (key[:250], str(value)[:500], ``store`` left out); a key MLflow
     would refuse (it then fails on the whole batch) is refused here."""
-    params = {k[:250]: str(v)[:500] for k, v in flatten(cfg).items() if k != "store"}
-    for key, value in params.items():
+    out = {k[:250]: str(v)[:500] for k, v in flatten(cfg).items() if k != "store"}
+    for key, value in out.items():
         norm = posixpath.normpath(key)
         if not _NAME.fullmatch(key) or norm != key or norm == "." or norm.startswith(("..", "/")):
             raise ConfigError(key, value, "a key MLflow takes as a param name: letters, digits, _ - . : / and "
                                           "spaces, a relative path without empty, '.' or '..' parts")
-    return params
+    return out
 
 
 def check_installed() -> None:
