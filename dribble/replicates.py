@@ -20,7 +20,6 @@ from .config import ConfigError, flatten
 
 log = logging.getLogger("dribble")
 REPLICATE_KEYS = ("seed", "shard")  # jobs that differ only in these are replicates of one configuration
-SHARDED = ("shard", "shards")  # which slice of `runs` a job runs
 
 
 def run_range(runs: int, shard: int = 0, shards: int = 1) -> range:
