@@ -19,19 +19,21 @@ as MATLAB's ``smooth`` applies them to uniformly spaced x (x = episode):
 
 Checked against the curves the authors plotted (``AAAI-15/Best.fig`` at 55c524f, smoothed from
 the result files ``PLOTS.m`` loads): docs/MODEL.md gives the largest difference reached.
-The fits run compiled (numba), each row of a 2-D array on its own: 100 runs of 2000 episodes
-smooth in a fraction of a second.
+The fits run compiled (numba), each row of a 2-D array on its own, many rows spread over the
+cores; the full windows of a pass are fitted together, each with the point-by-point sums' numbers:
+100 runs of 2000 episodes smooth in a fraction of a second.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 SPAN = 0.05        # the authors' span: 5 % of the episodes
 ITERATIONS = 5     # MATLAB's robust iterations for 'rloess'
 SMOOTHERS = ("rloess", "moving")
+PARALLEL_ROWS = 8  # from this many curves on, rows are smoothed on every core (each row as on its own)
 
 
 def span_points(span: float, n: int) -> int:
@@ -59,6 +61,8 @@ def rloess(y, span: float = SPAN, iterations: int = ITERATIONS) -> np.ndarray:
     if points < 5:
         return values.copy()
     rows = np.ascontiguousarray(values.reshape(-1, values.shape[-1]))
+    if len(rows) >= PARALLEL_ROWS:
+        return _rloess_rows(rows, points, int(iterations)).reshape(values.shape)
     out = np.empty_like(rows)
     for r in range(rows.shape[0]):
         out[r] = _rloess_row(rows[r], points, int(iterations))
@@ -167,6 +171,44 @@ def _tables(h, extra):
 
 
 @njit(cache=True)
+def _interior_fits(y, w, h, k0, k1, k2, k3, k4, centre, out):
+    """:func:`_tabled_fit` of every point with a full window (h..n-1-h), into ``out``: the same sums in
+    the same order for each point (offset k from -h to h), the points innermost, so the compiled loop
+    runs over contiguous values several points at a time; the fits' numbers are those of ``_tabled_fit``."""
+    n = y.shape[0]
+    m = n - 2 * h
+    if m <= 0:
+        return
+    wy = w * y
+    s0 = np.zeros(m)
+    s1 = np.zeros(m)
+    s2 = np.zeros(m)
+    s3 = np.zeros(m)
+    s4 = np.zeros(m)
+    t0 = np.zeros(m)
+    t1 = np.zeros(m)
+    t2 = np.zeros(m)
+    for k in range(-h, h + 1):
+        q = centre + k
+        a0, a1, a2, a3, a4 = k0[q], k1[q], k2[q], k3[q], k4[q]
+        base = h + k  # point i = h + p reads i + k
+        for p in range(m):
+            wj = w[base + p]
+            wyj = wy[base + p]
+            s0[p] += a0 * wj
+            s1[p] += a1 * wj
+            s2[p] += a2 * wj
+            s3[p] += a3 * wj
+            s4[p] += a4 * wj
+            t0[p] += a0 * wyj
+            t1[p] += a1 * wyj
+            t2[p] += a2 * wyj
+    for p in range(m):
+        i = h + p
+        out[i] = _solve(s0[p], s1[p], s2[p], s3[p], s4[p], t0[p], t1[p], t2[p], y[i])
+
+
+@njit(cache=True)
 def _rloess_row(y, span, iterations):
     n = y.shape[0]
     h = span // 2
@@ -179,11 +221,13 @@ def _rloess_row(y, span, iterations):
     c = np.empty(n)
     lo = np.empty(n, np.int64)
     hi = np.empty(n, np.int64)
+    full = np.empty(n)  # the fits of the points with a full window (:func:`_interior_fits`)
+    _interior_fits(y, w, h, k0, k1, k2, k3, k4, centre, full)
     for i in range(n):  # each point's window: span points about it, shifted at the ends
         lo[i] = max(0, min(n - span, i - h))
         hi[i] = min(n - 1, max(span - 1, i + h))
         if i - lo[i] == h and hi[i] - i == h:
-            c[i] = _tabled_fit(y, w, i, -h, h, k0, k1, k2, k3, k4, centre)
+            c[i] = full[i]
         else:
             c[i] = _local_fit(y, w, i, index[lo[i]:hi[i] + 1], max(i - lo[i], hi[i] - i))
     ymax = 0.0
@@ -205,11 +249,12 @@ def _rloess_row(y, span, iterations):
                 kept[q] = j
                 q += 1
         fit = np.empty(n)
+        _interior_fits(y, w, h, k0, k1, k2, k3, k4, centre, full)
         for i in range(n):
             a, b = lo[i], hi[i]
             if zeros[b + 1] == zeros[a]:  # no point of weight 0 in the window
                 if i - a == h and b - i == h:
-                    fit[i] = _tabled_fit(y, w, i, -h, h, k0, k1, k2, k3, k4, centre)
+                    fit[i] = full[i]
                 else:
                     fit[i] = _local_fit(y, w, i, index[a:b + 1], max(i - a, b - i))
                 continue
@@ -239,3 +284,12 @@ def _rloess_row(y, span, iterations):
                 fit[i] = _local_fit(y, w, i, kept[first:last], d)
         c = fit
     return c
+
+
+@njit(cache=True, parallel=True)
+def _rloess_rows(rows, span, iterations):
+    """:func:`_rloess_row` of each row, the rows spread over the cores (each row's numbers as on its own)."""
+    out = np.empty_like(rows)
+    for r in prange(rows.shape[0]):
+        out[r] = _rloess_row(rows[r], span, iterations)
+    return out

@@ -100,10 +100,27 @@ def test_the_ends_fit_the_first_span_points_shifted_not_shrunk():
     assert np.allclose(rloess(y[::-1], span, 0)[::-1], s)  # and the last ones mirror them
 
 
-def test_rows_are_smoothed_each_on_its_own():
+@pytest.mark.parametrize("count", [3, 12])  # 12: the rows spread over the cores (PARALLEL_ROWS)
+def test_rows_are_smoothed_each_on_its_own(count):
     rng = np.random.default_rng(4)
-    rows = rng.normal(size=(3, 150))
+    rows = rng.normal(size=(count, 150)) + 5.0 * rng.standard_t(2, size=(count, 150))  # outliers: robust windows
     assert np.array_equal(rloess(rows, 0.1), np.stack([rloess(r, 0.1) for r in rows]))
+
+
+def test_full_windows_fitted_together_are_the_point_by_point_fits():
+    """The fits of every full window at once are bit for bit those of the point-by-point sums."""
+    from dribble.smoothing import _interior_fits, _tabled_fit, _tables
+
+    rng = np.random.default_rng(5)
+    y = rng.normal(size=300).cumsum()
+    w = rng.uniform(0.0, 1.0, size=300) * (rng.uniform(size=300) > 0.1)  # robust weights, some 0
+    h = 10
+    tab = _tables(h, 2 * h)
+    rows = [tab[p, 0] for p in range(5)]
+    together = np.full(300, np.nan)
+    _interior_fits(y, w, h, *rows, 3 * h, together)
+    alone = [_tabled_fit(y, w, i, -h, h, *rows, 3 * h) for i in range(h, 300 - h)]
+    assert np.array_equal(together[h:300 - h], np.array(alone))
 
 
 def test_short_windows_and_bad_values():
