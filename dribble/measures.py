@@ -53,7 +53,27 @@ def final_window(episodes: int, start: float = FINAL_WINDOW_START) -> tuple[int,
 def best_run_score(train: pd.DataFrame, episodes: int, window_start: float = FINAL_WINDOW_START) -> float:
     """Sum of the three agents' mean rewards over the final window (the paper's best-run rule)."""
     late = train[train["episode"] >= final_window(episodes, window_start)[0]]
-    return float(late[["reward_x", "reward_y", "reward_theta"]].mean().sum())
+    return float(late[list(REWARDS)].mean().sum())
+
+
+REWARDS = ("reward_x", "reward_y", "reward_theta")
+
+
+def best_run_scores(train: pd.DataFrame, episodes: int, window_start: float = FINAL_WINDOW_START) -> pd.Series:
+    """:func:`best_run_score` of each run of ``train`` (column ``run``), by run ascending, bit for bit: when
+    every run has as many final-window rows, each mean is its run's rows summed along one contiguous row
+    of a runs x episodes array, as the per-run frame sums them; otherwise run by run."""
+    late = train[train["episode"] >= final_window(episodes, window_start)[0]]
+    runs = late["run"].to_numpy()
+    order = np.argsort(runs, kind="stable")  # a run's rows together, in their order
+    numbers, counts = np.unique(runs, return_counts=True)
+    if len(numbers) == 0 or (counts != counts[0]).any():
+        return pd.Series({int(r): best_run_score(g, episodes, window_start) for r, g in train.groupby("run", sort=True)},
+                         dtype=float).sort_index()
+    m = int(counts[0])
+    x, y, theta = (np.ascontiguousarray(late[c].to_numpy(dtype=float)[order].reshape(len(numbers), m)).sum(axis=1) / m
+                   for c in REWARDS)
+    return pd.Series(x + y + theta, index=numbers.astype(int), dtype=float)
 
 
 def group_best(scores: np.ndarray, groups: np.ndarray) -> np.ndarray:

@@ -57,3 +57,21 @@ def test_best_run_score_uses_the_final_window():
     train = _train({3: [False] * 10})
     train.loc[train.episode < 7, "reward_y"] = -100.0  # outside episodes >= 0.7 K: ignored
     assert best_run_score(train, episodes=10) == pytest.approx(3.0)
+
+
+@pytest.mark.parametrize("irregular", [False, True])
+def test_every_run_scored_at_once_is_each_run_scored_alone(irregular):
+    """The report's scores of all runs at once are, bit for bit, the score a job ranks each run by."""
+    from dribble.measures import best_run_scores
+
+    rng = np.random.default_rng(3)
+    runs, episodes = 7, 40
+    train = pd.DataFrame({"run": np.repeat(np.arange(runs), episodes), "episode": np.tile(np.arange(1, episodes + 1), runs),
+                          **{c: rng.normal(size=runs * episodes) * 1e3 for c in ("reward_x", "reward_y", "reward_theta")}})
+    train = train.sample(frac=1.0, random_state=1).sort_values("run", kind="stable")  # a run's rows in any order
+    if irregular:
+        train = train.iloc[5:]  # one run short of final-window rows: scored run by run
+    scores = best_run_scores(train, episodes)
+    alone = {int(r): best_run_score(g, episodes) for r, g in train.groupby("run")}
+    assert list(scores.index) == sorted(alone)
+    assert [scores[r] for r in sorted(alone)] == [alone[r] for r in sorted(alone)]

@@ -16,7 +16,7 @@ import pandas as pd
 from .. import columns, reference
 from .. import thresholds as th
 from ..identity import family_of
-from ..measures import best_run, best_run_score
+from ..measures import best_run, best_run_scores
 from ..replicates import REPLICATE_KEYS, number_replicates
 
 Q_ORDER = ("pessimistic", "zeros", "optimistic")
@@ -86,9 +86,7 @@ def run_scores(train: pd.DataFrame, episodes: int) -> pd.Series:
     in ascending order; empty without training rows."""
     if train.empty:
         return pd.Series(dtype=float)
-    needed = train[["run", "episode", "reward_x", "reward_y", "reward_theta"]]  # a group copies only what it reads
-    return pd.Series({int(r): best_run_score(g, episodes) for r, g in needed.groupby("run", sort=True)},
-                     dtype=float).sort_index()
+    return best_run_scores(train, episodes)
 
 
 DISTINGUISHING = ("simulator", "profile", "noise", "experiment")  # what else tells two configurations apart
