@@ -20,8 +20,9 @@ from omegaconf import DictConfig, OmegaConf
 from . import columns
 from .config import flatten, summarize
 from .identity import PLUGIN_KINDS
-from .results import ResultFileError, atomic_write_text, file_digest, load_table, read_json, save_table, table_meta
-from .replicates import pool_ids, pooled_order
+from .results import ResultFileError, atomic_write_text, file_digest, load_table, read_json, table_meta
+from .replicates import pool_ids
+from .sweep_table import JobTable, job_table, write_sweep_table
 from .store import NOT_IN_JOB_KEY
 
 log = logging.getLogger("dribble")
@@ -56,8 +57,9 @@ def _written_by_collect(path: Path) -> bool:
     return bool(meta.get("collected")) or (meta.get("columns") or [None])[0] == "job"
 
 
-def _check_rows(d: Path, record: dict, df: pd.DataFrame) -> str | None:
-    """Why a job's table is not the one its ``job.json`` vouches for (None: it is)."""
+def _check_rows(d: Path, record: dict, rows: int | None = None) -> str | None:
+    """Why a job's table (of ``rows`` rows; None: its file and header only) is not the one its ``job.json``
+    vouches for (None: it is)."""
     path = d / "episodes.parquet"
     if record.get("job") is not None and record["job"] != int(d.name):
         return f"{d / 'job.json'} is the record of job {record['job']}, not of job {d.name}"
@@ -67,8 +69,8 @@ def _check_rows(d: Path, record: dict, df: pd.DataFrame) -> str | None:
     meta = table_meta(path)
     if record.get("key") is not None and meta.get("key") not in (None, record["key"]):
         return f"{path} was written for config key {meta.get('key')}, {d / 'job.json'} is for {record['key']}"
-    if record.get("rows") is not None and len(df) != record["rows"]:
-        return f"{path} has {len(df)} rows, {d / 'job.json'} recorded {record['rows']}"
+    if rows is not None and record.get("rows") is not None and rows != record["rows"]:
+        return f"{path} has {rows} rows, {d / 'job.json'} recorded {record['rows']}"
     return None
 
 
@@ -86,29 +88,6 @@ def swept_values(configs: dict[int, dict]) -> dict[str, dict[int, Any]]:
     keys = list(dict.fromkeys(k for f in flat.values() for k in f))
     return {k: {job: f.get(k) for job, f in flat.items()} for k in keys
             if len({repr(f.get(k)) for f in flat.values()}) > 1}
-
-
-def as_categories(df: pd.DataFrame) -> pd.DataFrame:
-    """A job's text columns (method, learner, phase, ...: a few values over many rows) as categoricals:
-    a byte a row instead of the text (100 runs of the paper: 3 million rows, 0.7 GB as text)."""
-    for c in df.columns:
-        if pd.api.types.is_string_dtype(df[c]) or df[c].dtype == object:
-            df[c] = df[c].astype("category")
-    return df
-
-
-def concat_categories(tables: list[pd.DataFrame]) -> pd.DataFrame:
-    """The jobs' tables as one, each categorical column over the union of the jobs' values (in the
-    order they first appear), so the rows stay categorical instead of turning back into text."""
-    for c in dict.fromkeys(c for t in tables for c in t.columns):
-        parts = [t[c] for t in tables if c in t.columns]
-        if not all(isinstance(x.dtype, pd.CategoricalDtype) for x in parts):
-            continue
-        union = pd.unique(pd.Series([v for x in parts for v in x.cat.categories], dtype=object))
-        for t in tables:
-            if c in t.columns:
-                t[c] = t[c].cat.set_categories(union)
-    return pd.concat(tables, ignore_index=True)
 
 
 def job_dirs(sweep_dir: Path) -> list[Path]:
@@ -145,8 +124,11 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
     before = _files(sweep_dir)
     tables, jobs, configs, records = read_jobs(sweep_dir)
     atomic_write_text(sweep_dir / MANIFEST, json.dumps({"status": "writing", "jobs": [r["job"] for r in jobs]}))
-    swept = add_swept(tables, jobs, configs)
-    add_configuration(tables, jobs, configs)
+    swept = swept_values(configs)
+    pools = pool_ids(configs)
+    for row in jobs:  # each swept value as a column, and the configuration the job's runs belong to
+        row["configuration"] = pools.get(row["job"])
+        row.update({k: values.get(row["job"]) for k, values in swept.items()})
     jobs_df = pd.DataFrame(jobs)
     columns.check(jobs_df.columns, "jobs")
     if len(jobs_df):
@@ -158,11 +140,10 @@ def collect(sweep_dir: Path, figures: bool = True, into: dict[str, Any] | None =
         into.clear()
         into.update(summary)
     episodes = None
-    if tables:
-        episodes = pooled_order(concat_categories(tables))  # a configuration's jobs as one job of all its runs
-        tables.clear()  # the rows are held once from here on
-        summary["rows"] = len(episodes)
-        write_tables(sweep_dir, episodes, jobs, figures, csv)
+    if tables:  # a configuration's jobs as one job of all its runs, a configuration at a time
+        summary["rows"] = write_sweep_table(sweep_dir / "episodes.parquet", tables, pools, swept, csv)
+        episodes = sweep_dir / "episodes.parquet"  # the report reads it a configuration at a time
+        write_report(sweep_dir, episodes, jobs, figures)
     if "objective" in jobs_df:
         write_study(sweep_dir, jobs_df, list(swept), episodes)
     write_manifest(sweep_dir, before, jobs)
@@ -186,25 +167,35 @@ def track(sweep_dir: Path, configs: dict[int, dict], records: dict[int, dict], f
                                f"its tables in {sweep_dir} are complete") from e
 
 
-def read_jobs(sweep_dir: Path) -> tuple[list[pd.DataFrame], list[dict], dict[int, dict], dict[int, dict]]:
-    """Every job folder's row of ``jobs.csv``; the tables of the ok ones (each checked against its record),
-    their configs and their records."""
-    tables, jobs, configs, records = [], [], {}, {}
+def read_jobs(sweep_dir: Path) -> tuple[dict[int, JobTable], list[dict], dict[int, dict], dict[int, dict]]:
+    """Every job folder's row of ``jobs.csv``; the tables of the ok ones (each checked against its record,
+    not read yet: :mod:`dribble.sweep_table`), their configs and their records."""
+    tables, jobs, configs, records = {}, [], {}, {}
     for d in job_dirs(sweep_dir):
         row = {"job": int(d.name), "dir": d.name, "configuration": None, "status": "incomplete", "error": ""}
         record = job_row(d, row)
         if row["status"] == "ok":
+            path = d / "episodes.parquet"
             try:
-                df = load_table(d / "episodes.parquet")
-                wrong = _check_rows(d, record, df)
+                wrong = _check_rows(d, record)
                 if wrong:
                     raise ResultFileError(wrong)
-                df.insert(0, "job", int(d.name))
-                tables.append(as_categories(df))
-                configs[int(d.name)] = table_meta(d / "episodes.parquet").get("config") or {}
+                if (record.get("files") or {}).get("episodes.parquet") is None:
+                    rows = len(load_table(path))  # no digest to vouch for it: every page checked here
+                else:
+                    import pyarrow.parquet as pq
+
+                    rows = pq.ParquetFile(path).metadata.num_rows
+                wrong = _check_rows(d, record, rows)
+                if wrong:
+                    raise ResultFileError(wrong)
+                tables[int(d.name)] = job_table(int(d.name), path, rows)
+                configs[int(d.name)] = table_meta(path).get("config") or {}
                 records[int(d.name)] = record
             except (ResultFileError, FileNotFoundError) as e:
                 row.update(status="failed", error=str(e))
+            except Exception as e:  # a file parquet cannot read
+                row.update(status="failed", error=f"{path}: not a readable table ({type(e).__name__}: {e})")
         jobs.append(row)
     return tables, jobs, configs, records
 
@@ -229,37 +220,8 @@ def job_row(d: Path, row: dict) -> dict | None:
     return record
 
 
-def add_swept(tables: list[pd.DataFrame], jobs: list[dict], configs: dict[int, dict]) -> dict[str, dict]:
-    """Each swept value as a column of jobs.csv and of the collected table, so tables, labels and legends
-    say what was swept ("DL zeros (learner.alpha=0.3)"); the swept values."""
-    swept = swept_values(configs)
-    for row in jobs:
-        row.update({k: values.get(row["job"]) for k, values in swept.items()})
-    for df in tables:
-        job = int(df["job"].iat[0]) if len(df) else None
-        for k, values in swept.items():
-            if k not in df.columns:
-                df[k] = values.get(job)
-    return swept
-
-
-def add_configuration(tables: list[pd.DataFrame], jobs: list[dict], configs: dict[int, dict]) -> None:
-    """The configuration each ok job's runs belong to (:func:`dribble.replicates.pool_ids`), as the
-    ``configuration`` column of jobs.csv and of the collected table (after ``job``)."""
-    pools = pool_ids(configs)
-    for row in jobs:
-        row["configuration"] = pools.get(row["job"])
-    for df in tables:
-        if len(df):
-            df.insert(1, "configuration", pools[int(df["job"].iat[0])])
-
-
-def write_tables(sweep_dir: Path, episodes: pd.DataFrame, jobs: list[dict], figures: bool, csv: bool) -> None:
-    """The collected table (and its text copy when asked), then the report drawn from it."""
-    for c in columns.CATEGORIES:  # a closed set in a job's table, text in the sweep's
-        episodes[c] = episodes[c].astype(str)
-    columns.check(episodes.columns, "sweep")
-    save_table(sweep_dir / "episodes.parquet", episodes, {"collected": True}, csv=csv)
+def write_report(sweep_dir: Path, episodes: Path, jobs: list[dict], figures: bool) -> None:
+    """The report drawn from the collected table (its path)."""
     from .report import report
 
     families = {r["job"]: r["family"] for r in jobs if r["status"] == "ok" and r.get("family")}
@@ -304,7 +266,7 @@ def write_manifest(sweep_dir: Path, before: dict[str, tuple], jobs: list[dict]) 
         "files": {n: file_digest(sweep_dir / n) for n in written}}, indent=1, sort_keys=True) + "\n")
 
 
-def write_study(sweep_dir: Path, jobs: pd.DataFrame, swept: list[str], episodes: pd.DataFrame | None) -> None:
+def write_study(sweep_dir: Path, jobs: pd.DataFrame, swept: list[str], episodes: Path | None) -> None:
     """A search's trials (study.csv, best first) and its best one's test row beside Table 2's (study.md):
     for a sweep whose jobs return an ``objective`` (``hydra/sweeper=optuna``, ``experiment=tune_slow_source``)."""
     from . import reference
@@ -321,9 +283,11 @@ def write_study(sweep_dir: Path, jobs: pd.DataFrame, swept: list[str], episodes:
         lo, hi = Settings.for_sweep(sweep_dir).window
         test = pd.DataFrame()
         if episodes is not None:  # the trial's Table 2 row: its best run's test rows (every run may be tested)
+            import pyarrow.parquet as pq
+
             from .report import configurations
 
-            mine = configurations(episodes[episodes["job"] == best["job"]])
+            mine = configurations(pq.read_table(episodes, filters=[("job", "==", int(best["job"]))]).to_pandas())
             tested = next(iter(mine.values())).best_test if mine else pd.DataFrame()
             test = tested[tested["episode"].between(lo, hi)] if len(tested) else tested
         if len(test):

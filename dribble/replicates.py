@@ -77,12 +77,15 @@ def pool_ids(configs: dict[int, dict]) -> dict[int, int]:
 PHASE_ORDER = ("train", "test")
 
 
-def pooled_order(episodes: pd.DataFrame) -> pd.DataFrame:
+def pooled_order(episodes: pd.DataFrame, always: bool = False) -> pd.DataFrame:
     """The collected rows with each configuration's as one job of all its runs writes them: training
     rows then test rows, each by (seed, run), in the order of the configuration's first job; a run
     that two jobs of one configuration both hold (a source's one test in every shard) is kept once.
-    A sweep whose every configuration is one job is returned as it is."""
-    if "configuration" not in episodes or episodes.groupby("configuration", observed=True)["job"].nunique().max() <= 1:
+    A sweep whose every configuration is one job is returned as it is, unless ``always`` (the rows of
+    one configuration of a sweep whose others have several jobs)."""
+    if "configuration" not in episodes or not len(episodes):
+        return episodes
+    if not always and episodes.groupby("configuration", observed=True)["job"].nunique().max() <= 1:
         return episodes
     replicate = ["configuration", "phase", "seed", "run"]
     first_job = episodes.groupby(replicate, observed=True, sort=False)["job"].transform("min")

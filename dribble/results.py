@@ -13,7 +13,6 @@ import contextlib
 import errno
 import hashlib
 import io
-import itertools
 import json
 import os
 import tempfile
@@ -192,44 +191,84 @@ def save_table(path: Path, df: pd.DataFrame, meta: dict[str, Any] | None = None,
     ``text`` names categorical columns that are written as text: a job holds its shared columns as
     categories (a byte a row instead of a string), and its file has them as the strings they are.
     The table goes to the file one row group at a time, never whole and never through a buffer."""
+    with table_writer(path, df, len(df), meta, csv, text) as write:
+        write(df)
+
+
+@contextlib.contextmanager
+def table_writer(path: Path, prototype: pd.DataFrame, rows: int, meta: dict[str, Any] | None = None,
+                 csv: bool = False, text: tuple[str, ...] = (), parts_differ: bool = False):
+    """Write a table of ``rows`` rows in parts: yields ``write(part)``, which appends the part's rows one
+    row group at a time (a collection writes its jobs' tables one after the other, never all of them
+    in memory). The file's columns and types are ``prototype``'s (a frame of those columns whose dtypes
+    cover every part's: a categorical where any part has one, a float where a part has NaN), and
+    every part's are cast to them (``parts_differ``: parts may hold other categories than the prototype's,
+    so a categorical's indices are made wide enough for any number); the file is in place, with ``rows``
+    checked, when the block ends."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    groups = _row_groups(df, text)
-    first = next(groups)
+    schema = _arrow_schema(prototype, text, parts_differ)
     header = {"kind": TABLE_KIND, "schema_version": SCHEMA_VERSION, **(meta or {}),
-              "columns": list(first.column_names), "rows": len(df), "schema_sha256": _schema_digest(first)}
-    schema = first.schema.with_metadata({**(first.schema.metadata or {}),
-                                         b"dribble": json.dumps(header, default=str).encode()})
-    with atomic_writer(path) as f, pq.ParquetWriter(f, schema, write_page_checksum=True,
-                                                      memory_pool=pa.system_memory_pool()) as writer:
-        for group in itertools.chain([first], groups):
-            writer.write_table(group)  # the file's schema, with the header, is the writer's
-            pa.default_memory_pool().release_unused()  # its allocator keeps freed pages: a row group's, over and over
-    if csv:  # streamed in chunks: 100 runs of the paper are 800 MB of text, twice that as one string
-        with atomic_writer(Path(path).with_suffix(".csv")) as f:
-            df.to_csv(f, index=False, chunksize=CSV_CHUNK_ROWS)
+              "columns": list(schema.names), "rows": int(rows), "schema_sha256": _schema_digest(schema)}
+    schema = schema.with_metadata({**(schema.metadata or {}), b"dribble": json.dumps(header, default=str).encode()})
+    written = 0
+    with contextlib.ExitStack() as files:
+        f = files.enter_context(atomic_writer(path))
+        writer = files.enter_context(pq.ParquetWriter(f, schema, write_page_checksum=True,
+                                                      memory_pool=pa.system_memory_pool()))
+        text_file = files.enter_context(atomic_writer(Path(path).with_suffix(".csv"))) if csv else None
+
+        def write(part: pd.DataFrame) -> None:
+            nonlocal written
+            for group in _row_groups(part, schema):
+                writer.write_table(group)  # the file's schema, with the header, is the writer's
+                pa.default_memory_pool().release_unused()  # its allocator keeps freed pages: a row group's, over and over
+            if text_file is not None:  # streamed in chunks: 100 runs of the paper are 800 MB of text
+                part.to_csv(text_file, index=False, header=written == 0, chunksize=CSV_CHUNK_ROWS)
+            written += len(part)
+
+        yield write
+        if written != rows:
+            raise ValueError(f"{path}: {written} rows written of the {rows} the table was declared with")
 
 
-def _row_groups(df: pd.DataFrame, text: tuple[str, ...]):
-    """``df`` as arrow tables of :data:`ROW_GROUP_ROWS` rows (at least one table), typed as the whole
-    frame is (a slice's column of None alone would be typed null). The ``text`` columns are decoded
-    from their categories by arrow, not through a Python string a row, and typed and described
-    (pandas' metadata) as text columns."""
+def _arrow_schema(prototype: pd.DataFrame, text: tuple[str, ...], wide: bool = False):
+    """The file's arrow schema for frames like ``prototype``: its columns typed as pandas types them, the
+    ``text`` ones (categoricals) typed and described (pandas' metadata) as text columns, and (``wide``)
+    a categorical's indices wide enough for any number of categories."""
+    import pyarrow as pa
+
+    whole = pa.Schema.from_pandas(prototype, preserve_index=False)
+    metadata = whole.metadata
+    if text:
+        as_text = pa.Schema.from_pandas(prototype[list(text)].iloc[:1].astype({c: pd.Series([""]).dtype for c in text}),
+                                        preserve_index=False)
+        metadata = _described_as(metadata, as_text.metadata)
+    fields = []
+    for f in whole:
+        if f.name in text:
+            f = as_text.field(f.name)
+        elif wide and pa.types.is_dictionary(f.type):
+            f = f.with_type(pa.dictionary(pa.int32(), f.type.value_type))
+        fields.append(f)
+    return pa.schema(fields, metadata=metadata)
+
+
+def _row_groups(df: pd.DataFrame, schema):
+    """``df`` as arrow tables of :data:`ROW_GROUP_ROWS` rows (at least one table) of the file's ``schema``:
+    each column cast to the file's type (text decoded from its categories by arrow, not through a
+    Python string a row; a slice's column of None alone, typed null, to the file's type)."""
     import pyarrow as pa
     import pyarrow.compute as pc
 
-    whole = pa.Schema.from_pandas(df, preserve_index=False)
-    schema, pool = whole, pa.system_memory_pool()  # malloc's: it returns a row group's strings once freed
-    if text:
-        as_text = pa.Schema.from_pandas(df[list(text)].iloc[:1].astype({c: pd.Series([""]).dtype for c in text}),
-                                        preserve_index=False)
-        schema = pa.schema([as_text.field(f.name) if f.name in text else f for f in whole],
-                           metadata=_described_as(whole.metadata, as_text.metadata))
+    pool = pa.system_memory_pool()  # malloc's: it returns a row group's strings once freed
     for start in range(0, max(len(df), 1), ROW_GROUP_ROWS):
-        part = pa.Table.from_pandas(df.iloc[start:start + ROW_GROUP_ROWS], preserve_index=False, schema=whole)
-        yield pa.Table.from_arrays([pc.cast(part.column(f.name), f.type, memory_pool=pool) if f.name in text
-                                    else part.column(f.name) for f in schema], schema=schema)
+        part = pa.Table.from_pandas(df.iloc[start:start + ROW_GROUP_ROWS], preserve_index=False)
+        yield pa.Table.from_arrays([part.column(f.name) if part.schema.field(f.name).type == f.type
+                                    else pc.cast(part.column(f.name), f.type, memory_pool=pool) for f in schema],
+                                   schema=schema)
+        del part
 
 
 def _described_as(metadata: dict, other: dict) -> dict:
@@ -240,13 +279,14 @@ def _described_as(metadata: dict, other: dict) -> dict:
     return {**metadata, b"pandas": json.dumps(pandas).encode()}
 
 
-def _schema_digest(table) -> str:
+def _schema_digest(table) -> str:  # a table, or a schema
     """Column types and pandas' own metadata (dtypes, categories): parquet's page checksums cover neither.
 
     Parquet reads a ``large_string`` back as ``string``; the digest does not tell them apart.
     """
-    types = ",".join(str(t).replace("large_", "") for t in table.schema.types)
-    return hashlib.sha256(types.encode() + b"\0" + (table.schema.metadata or {}).get(b"pandas", b"")).hexdigest()
+    schema = getattr(table, "schema", table)
+    types = ",".join(str(t).replace("large_", "") for t in schema.types)
+    return hashlib.sha256(types.encode() + b"\0" + (schema.metadata or {}).get(b"pandas", b"")).hexdigest()
 
 
 def _table_header(path: Path, metadata: dict | None) -> dict:

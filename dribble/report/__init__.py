@@ -37,6 +37,7 @@ from .fitness import Fitness, fitness
 from .paper_claims import (BY_CONSTRUCTION, CONTRADICTED, EPISODES, INFORMATION, NOT_CHECKED, REPRODUCED, RUNS,
                            UNDECIDED, Claim, Comparison, claims, claims_frame, claims_markdown)
 from .paper_figures import draw, draw_figures
+from .rows import FileRows, FrameRows, sweep_rows
 from .settings import Settings
 from .summary import invariance_markdown, summary_markdown
 from .tables import (BEST_OF, GROUPS, best_of_groups, best_of_k, paper_table, run_level, run_values, table2,
@@ -45,10 +46,10 @@ from .tables import (BEST_OF, GROUPS, best_of_groups, best_of_k, paper_table, ru
 # What ``from dribble.report import X`` gives: the entry point and the parts a caller composes.
 __all__ = ["BEST_OF", "BY_CONSTRUCTION", "CONTRADICTED", "EPISODES", "FAMILY_ORDER", "GROUPS", "INFORMATION",
            "NOT_CHECKED", "PAPER_BEST", "Q_ORDER", "REPRODUCED", "RUNS", "SOURCE_ORDER", "UNDECIDED", "Claim",
-           "Comparison", "Configuration", "Fitness", "Settings", "best_of", "best_of_groups", "best_of_k", "claims",
+           "Comparison", "Configuration", "FileRows", "Fitness", "FrameRows", "Settings", "best_of", "best_of_groups", "best_of_k", "claims",
            "claims_frame", "claims_markdown", "compared", "configurations", "draw", "draw_figures", "fitness",
            "identical_families", "invariance_markdown", "learned", "paper_table", "report", "run_level", "run_values",
-           "summary_markdown", "swept_columns", "sweep_fitness", "table2", "table2_episodes", "table2_markdown",
+           "summary_markdown", "swept_columns", "sweep_fitness", "sweep_rows", "table2", "table2_episodes", "table2_markdown",
            "table2_runs", "training_table"]
 log = logging.getLogger("dribble")
 
@@ -63,22 +64,24 @@ def sweep_fitness(configs: dict[str, Configuration], settings: Settings) -> Fitn
     return fitness(trained, settings, compared=[c.label for c in picks] if len(picks) >= 2 else None)
 
 
-def report(episodes: pd.DataFrame, out_dir: Path, settings: Settings | None = None,
+def report(episodes, out_dir: Path, settings: Settings | None = None,
            figures: bool = True, families: dict[int, str] | None = None) -> dict[str, Path]:
     """Write every figure (unless ``figures`` is false) and table the sweep's data supports into
-    ``out_dir``; returns them by name. ``families``: each job's family as its record says
-    (:func:`configurations`)."""
+    ``out_dir``; returns them by name. ``episodes``: the sweep's rows (a frame), or the path of its
+    collected table, which is read a configuration at a time (:mod:`.rows`). ``families``: each job's
+    family as its record says (:func:`configurations`)."""
     from ..results import atomic_write_text
     from ..sim2sim import sim2sim_figure, sim2sim_markdown, sim2sim_table
 
     out_dir = Path(out_dir)
     settings = settings or Settings.for_sweep(out_dir)
-    ran = sorted(set(episodes["experiment"].astype(str))) if "experiment" in episodes else []
+    rows = sweep_rows(episodes)
+    ran = sorted(set(rows.heads["experiment"].astype(str))) if "experiment" in rows.heads else []
     if not settings.experiment and len(ran) == 1:
         settings = dataclasses.replace(settings, experiment=ran[0])
     if settings.experiment == "default":  # no experiment: a sweep of the user's own
         settings = dataclasses.replace(settings, experiment="")
-    configs = configurations(episodes, families)
+    configs = configurations(rows, families)
     fit = sweep_fitness(configs, settings)
     written: dict[str, Path] = draw(configs, out_dir, settings, fit) if figures else {}
 
@@ -97,7 +100,7 @@ def report(episodes: pd.DataFrame, out_dir: Path, settings: Settings | None = No
         log.warning("report: no test episodes inside evaluate.window=%s; Table 2 not written", list(settings.window))
 
     tested = [c.best_test for c in configs.values() if len(c.test)]  # each method's Table 2 policy: its best run
-    cross = sim2sim_table(pd.concat(tested) if tested else episodes.iloc[:0], settings.window)
+    cross = sim2sim_table(pd.concat(tested) if tested else rows.heads.iloc[:0], settings.window)
     if len(cross):
         atomic_write_text(out_dir / "sim2sim.csv", cross.to_csv(index=False, float_format="%.4f"))
         atomic_write_text(out_dir / "sim2sim.md", sim2sim_markdown(cross, settings.window))

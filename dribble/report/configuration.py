@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
+from typing import Any
 
 import pandas as pd
 
@@ -17,7 +18,8 @@ from .. import columns, reference
 from .. import thresholds as th
 from ..identity import family_of
 from ..measures import best_run, best_run_scores
-from ..replicates import REPLICATE_KEYS, number_replicates
+from ..replicates import REPLICATE_KEYS
+from .rows import sweep_rows
 
 Q_ORDER = ("pessimistic", "zeros", "optimistic")
 SOURCE_ORDER = ("best", "fast", "slow")
@@ -28,7 +30,8 @@ PAPER_BEST = reference.BEST_INIT
 @dataclass
 class Configuration:
     """One configuration of the sweep (its jobs: one, or its shards and seeds): its identity and its rows,
-    whose ``run`` numbers its replicates (:func:`dribble.replicates.number_replicates`)."""
+    whose ``run`` numbers its replicates (:func:`dribble.replicates.number_replicates`), read when first
+    asked for (:mod:`.rows`: from the table in memory, or from the collected table on disk)."""
 
     label: str
     learner: str
@@ -36,11 +39,25 @@ class Configuration:
     q_init: str
     source: str
     profile: str
-    train: pd.DataFrame = field(repr=False)
-    test: pd.DataFrame = field(repr=False)
     table2_row: str = "test"  # evaluate.table2_row: how the per-row Table 2 computes this method's row
     family: str = ""  # what the learner says its method is compared within (job.json's method_identity)
-    replicates: list = field(default_factory=list, repr=False)  # the (seed, run) of each replicate, by number
+    rows: Any = field(default=None, repr=False, compare=False)  # where its rows are (a FrameRows or FileRows)
+    key: Any = None  # its number there (its ``configuration``, or its job in a table without one)
+
+    @property
+    def train(self) -> pd.DataFrame:
+        """Its training rows (every run's episodes)."""
+        return self.rows.part(self.key)[0]
+
+    @property
+    def test(self) -> pd.DataFrame:
+        """Its test rows (every tested run's)."""
+        return self.rows.part(self.key)[1]
+
+    @property
+    def replicates(self) -> list:
+        """The (seed, run) of each replicate, by number."""
+        return self.rows.part(self.key)[2]
 
     @property
     def identity(self) -> dict[str, str]:
@@ -98,7 +115,7 @@ def swept_columns(df: pd.DataFrame) -> list[str]:
     return [c for c in df.columns if columns.is_swept(c)]
 
 
-def configurations(episodes: pd.DataFrame, families: dict[int, str] | None = None) -> dict[str, Configuration]:
+def configurations(episodes, families: dict[int, str] | None = None) -> dict[str, Configuration]:
     """The sweep's configurations in job order, keyed by a unique label: the method name, and
     where two share it, what differs between them ("NASh optimistic (physics)"), else the first job's
     number. A configuration is the collection's ``configuration`` column (jobs equal but for seed
@@ -106,12 +123,10 @@ def configurations(episodes: pd.DataFrame, families: dict[int, str] | None = Non
     pool, numbered over their (seed, run) pairs when it has several seeds (``Configuration.replicates``).
 
     ``families`` (by job): each job's family as its record says (``job.json``'s ``method_identity``,
-    what a collection passes); a job without one gets what its plugins say (``identity.family_of``)."""
-    columns.check(episodes.columns, "sweep")
-    df = episodes if "job" in episodes.columns else episodes.assign(job=0)
-    pool = "configuration" if "configuration" in df.columns else "job"
-    first = df.sort_values("phase", key=lambda p: p != "train", kind="stable").drop_duplicates(pool)
-    jobs = first.sort_values("job").reset_index(drop=True)  # one row per configuration, its first job's
+    what a collection passes); a job without one gets what its plugins say (``identity.family_of``).
+    ``episodes``: a sweep's rows (a frame), or the path of a collected table, read a configuration at a time."""
+    rows = sweep_rows(episodes)
+    jobs, pool = rows.heads, rows.pool  # one row per configuration, its first job's
     labels = jobs["method"].astype(str).tolist()
     for method in jobs["method"][jobs["method"].duplicated()].unique():
         same = jobs.index[jobs["method"] == method]
@@ -128,17 +143,11 @@ def configurations(episodes: pd.DataFrame, families: dict[int, str] | None = Non
             for i in same:
                 labels[i] = f"{method} (job {jobs.at[i, 'job']})"
     out: dict[str, Configuration] = {}
-    # one pass over the table; a configuration's rows keep the declared columns (its swept values are in its label)
-    rows = df[[c for c in df.columns if c in columns.SWEEP_COLUMNS]]
-    parts = dict(tuple(rows.groupby([pool, "phase"], sort=False, observed=True)))
-    empty = rows.iloc[:0]
     for i, row in jobs.iterrows():
         names = [str(row[k]) for k in ("learner", "transfer", "q_init", "source")]
         family = (families or {}).get(int(row["job"])) or family_of(*names)
-        train, test, pairs = number_replicates(parts.get((row[pool], "train"), empty),
-                                               parts.get((row[pool], "test"), empty))
-        out[labels[i]] = Configuration(labels[i], *names, str(row["profile"]), train, test,
-                                       str(row.get("table2_row", "test")), family, pairs)
+        out[labels[i]] = Configuration(labels[i], *names, str(row["profile"]), str(row.get("table2_row", "test")),
+                                       family, rows, row[pool])
     return out
 
 

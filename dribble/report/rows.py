@@ -1,0 +1,123 @@
+"""Where the report reads a sweep's rows from, a configuration at a time.
+
+:class:`FrameRows` serves a table in memory (a job's, or one built by hand); :class:`FileRows` a
+collected table on disk (``SWEEP_DIR/episodes.parquet``): it reads one configuration's row groups
+when the report first asks for them (a collection writes its table a configuration at a time, so no
+row group holds two) and keeps the most recently used ones up to :data:`CACHE_BYTES`, so the
+report's memory does not grow with the sweep's rows. Both give each configuration's first row (what
+it is: its identity, label, swept values) and its training and test rows with their replicates
+numbered (:func:`dribble.replicates.number_replicates`).
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+from pathlib import Path
+
+import pandas as pd
+
+from .. import columns
+from ..replicates import number_replicates
+
+CACHE_BYTES = 512 * 2**20  # the configurations' rows a FileRows keeps in memory (all of a 100-run paper sweep)
+Part = tuple[pd.DataFrame, pd.DataFrame, list]  # training rows, test rows, the (seed, run) of each replicate
+
+
+def _first_rows(df: pd.DataFrame, pool: str) -> pd.DataFrame:
+    """Each configuration's first training row (its first row when it trains nothing), by job."""
+    first = df.sort_values("phase", key=lambda p: p != "train", kind="stable").drop_duplicates(pool)
+    return first.sort_values("job").reset_index(drop=True)
+
+
+class FrameRows:
+    """A sweep's rows held in memory; a table without ``configuration`` counts each job as one (and a
+    table without ``job`` is one job, job 0)."""
+
+    def __init__(self, episodes: pd.DataFrame):
+        columns.check(episodes.columns, "sweep")
+        df = episodes if "job" in episodes.columns else episodes.assign(job=0)
+        self.pool = "configuration" if "configuration" in df.columns else "job"
+        self.heads = _first_rows(df, self.pool)
+        rows = df[[c for c in df.columns if c in columns.SWEEP_COLUMNS]]  # a configuration's: the declared columns
+        self._parts = dict(tuple(rows.groupby([self.pool, "phase"], sort=False, observed=True)))
+        self._empty = rows.iloc[:0]
+        self._numbered: dict = {}
+
+    def part(self, key) -> Part:
+        if key not in self._numbered:
+            self._numbered[key] = number_replicates(self._parts.get((key, "train"), self._empty),
+                                                    self._parts.get((key, "test"), self._empty))
+        return self._numbered[key]
+
+
+class FileRows:
+    """A collected table's rows, read a configuration at a time (its row groups), the recently used kept."""
+
+    def __init__(self, path: Path, cache_bytes: int = CACHE_BYTES):
+        import pyarrow.parquet as pq
+
+        from ..results import table_meta
+
+        self.path = Path(path)
+        meta = table_meta(self.path)  # a dribble table, or one line saying why not
+        names = meta.get("columns") or []
+        columns.check(names, "sweep")
+        if "configuration" not in names:
+            raise ValueError(f"{self.path}: expected a collected table (with a configuration column)")
+        self.pool = "configuration"
+        text = [c for c in columns.CATEGORIES if c in names]  # text in the file, categories in memory
+        self._file = pq.ParquetFile(self.path, read_dictionary=text, page_checksum_verification=True)
+        self._columns = [c for c in names if c in columns.SWEEP_COLUMNS]
+        self._groups = self._groups_by_configuration(names.index("configuration"))
+        self.heads = pd.concat([self._head(k) for k in self._groups], ignore_index=True).sort_values(
+            "job", kind="stable").reset_index(drop=True)
+        self._cache: OrderedDict = OrderedDict()
+        self._cache_bytes = cache_bytes
+
+    def _groups_by_configuration(self, index: int) -> dict[int, list[int]]:
+        """The row groups of each configuration, from their statistics (or their column, without any)."""
+        out: dict[int, list[int]] = {}
+        for g in range(self._file.metadata.num_row_groups):
+            stats = self._file.metadata.row_group(g).column(index).statistics
+            if stats is not None and stats.has_min_max and stats.min == stats.max:
+                values = [int(stats.min)]
+            else:
+                values = sorted(set(self._file.read_row_group(g, columns=["configuration"])
+                                    .column(0).to_pylist()))
+            for v in values:
+                out.setdefault(v, []).append(g)
+        return out
+
+    def _head(self, key: int) -> pd.DataFrame:
+        groups = self._groups[key]
+        for g in groups:  # its first training row, else its first row
+            phase = self._file.read_row_group(g, columns=["phase", "configuration"]).to_pandas()
+            at = phase.index[(phase["phase"].astype(str) == "train") & (phase["configuration"] == key)]
+            if len(at):
+                return self._file.read_row_group(g).slice(int(at[0]), 1).to_pandas()
+        table = self._file.read_row_group(groups[0]).to_pandas()
+        return table[table["configuration"] == key].head(1)
+
+    def part(self, key) -> Part:
+        if key in self._cache:
+            self._cache.move_to_end(key)
+            return self._cache[key][0]
+        rows = self._file.read_row_groups(self._groups.get(key, []), columns=self._columns).to_pandas()
+        rows = rows[rows["configuration"] == key] if len(self._groups.get(key, [])) else rows
+        train = rows[rows["phase"].astype(str) == "train"]
+        test = rows[rows["phase"].astype(str) == "test"]
+        del rows
+        part = number_replicates(train, test)
+        size = sum(int(df.memory_usage(index=True, deep=False).sum()) for df in part[:2])
+        self._cache[key] = (part, size)
+        while len(self._cache) > 1 and sum(s for _, s in self._cache.values()) > self._cache_bytes:
+            self._cache.popitem(last=False)
+        return part
+
+
+def sweep_rows(episodes) -> FrameRows | FileRows:
+    """The rows of ``episodes``: a frame, or the path of a collected table."""
+    if isinstance(episodes, (FrameRows, FileRows)):
+        return episodes
+    if isinstance(episodes, (str, Path)):
+        return FileRows(Path(episodes))
+    return FrameRows(episodes)
