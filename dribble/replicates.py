@@ -59,19 +59,21 @@ def shard_argv(argv: list[str]) -> list[str]:
 NOT_POOLED = ("hydra", *REPLICATE_KEYS)  # with store.NOT_IN_JOB_KEY: what a configuration's identity leaves out
 
 
-def pool_ids(configs: dict[int, dict]) -> dict[int, int]:
-    """The configuration each job belongs to, numbered from 0 in job order: jobs whose configs are equal
-    but for ``NOT_POOLED`` and ``store.NOT_IN_JOB_KEY`` share one."""
+def configuration_of(config: dict) -> str:
+    """A job's configuration as text: its flattened config but ``NOT_POOLED`` and ``store.NOT_IN_JOB_KEY``,
+    equal for the jobs that are replicates of one configuration."""
     from .store import NOT_IN_JOB_KEY
 
     left_out = (*NOT_POOLED, *NOT_IN_JOB_KEY)
+    flat = {k: v for k, v in flatten(config).items() if not any(k == n or k.startswith(n + ".") for n in left_out)}
+    return json.dumps(flat, sort_keys=True, default=str)
+
+
+def pool_ids(configs: dict[int, dict]) -> dict[int, int]:
+    """The configuration each job belongs to, numbered from 0 in job order: jobs whose configs are equal
+    but for ``NOT_POOLED`` and ``store.NOT_IN_JOB_KEY`` share one."""
     ids: dict[str, int] = {}
-    out = {}
-    for job in sorted(configs):
-        flat = {k: v for k, v in flatten(configs[job]).items()
-                if not any(k == n or k.startswith(n + ".") for n in left_out)}
-        out[job] = ids.setdefault(json.dumps(flat, sort_keys=True, default=str), len(ids))
-    return out
+    return {job: ids.setdefault(configuration_of(configs[job]), len(ids)) for job in sorted(configs)}
 
 
 PHASE_ORDER = ("train", "test")
