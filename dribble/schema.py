@@ -165,7 +165,7 @@ class DribbleConfig:
     fitness: FitnessConfig = field(factory=FitnessConfig)
     report: ReportConfig = field(factory=ReportConfig)
     collect: CollectConfig = field(factory=CollectConfig)
-    logger: Any = None  # the logger group: csv (default) | tensorboard | mlflow (dribble.loggers)
+    logger: Any = None  # the logger group: csv (default) | tensorboard | mlflow | wandb (dribble.loggers)
     objective: ObjectiveConfig = field(factory=ObjectiveConfig)
 
 

@@ -2,7 +2,7 @@
 #   dribble q_init=optimistic learner.episodes=2000 simulator.noise=0.05
 # Groups (each option is a registered plugin; `dribble-plugins` lists them with their fields):
 #   simulator, learner, q_init, transfer, source, profile (original | paper), logger (none | csv | tensorboard |
-#   mlflow), method (a method of the paper: dl_zeros, nash_optimistic, ...), experiment (a sweep of the
+#   mlflow | wandb), method (a method of the paper: dl_zeros, nash_optimistic, ...), experiment (a sweep of the
 #   paper: exp1_dl, ..., table2, paper; tune_slow_source, an Optuna search).
 defaults:
   - dribble_schema
