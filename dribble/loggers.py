@@ -240,6 +240,9 @@ class WandbLogger(Logger):
 
         self.mode, self.cfg, self.job_dir = wandb_mode(node.get("mode")), cfg, Path(job_dir)
         self.project, self.entity = str(node.get("project") or "dribble"), node.get("entity") or None
+        if len(self.project) > 128 or any(c in self.project for c in "/\\#?%:"):  # W&B refuses it at wandb.init
+            raise ConfigError("logger.project", self.project, "a W&B project name: at most 128 characters, none of "
+                                                              "/ \\ # ? % :")
         self.root = Path(node.get("dir") or job_dir)  # W&B writes into ROOT/wandb
         label = re.sub(r"[^A-Za-z0-9_.-]+", "_", method)
         self.prefix = f"{label}__seed{cfg.get('seed', 0)}"

@@ -327,6 +327,15 @@ def test_wandb_is_offline_unless_its_mode_is_set_or_the_user_has_logged_in(tmp_p
         wandb_mode("live")
 
 
+def test_a_project_name_wandb_refuses_is_refused_before_the_job_trains(tmp_path):
+    pytest.importorskip("wandb")
+    from dribble.config import ConfigError
+    from dribble.loggers import WandbLogger
+
+    with pytest.raises(ConfigError, match=r"logger.project='a/b': expected a W&B project name"):
+        WandbLogger({}, tmp_path / "job", {"project": "a/b", "mode": "offline"}, "DL zeros", "")
+
+
 def test_wandb_in_a_shared_folder_a_redone_job_removes_its_own_runs_only(tmp_path, monkeypatch):
     pytest.importorskip("wandb")
     from dribble.loggers import WandbLogger
