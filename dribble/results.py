@@ -314,13 +314,20 @@ def table_meta(path: Path) -> dict[str, Any]:
     return _table_header(path, schema.metadata)
 
 
-def load_table(path: Path) -> pd.DataFrame:
-    """A table written by :func:`save_table`, its page checksums and header checked."""
+def load_table(path: Path, categories: tuple[str, ...] = ()) -> pd.DataFrame:
+    """A table written by :func:`save_table`, its page checksums and header checked. ``categories``: text
+    columns read as categoricals (their categories sorted, as ``astype("category")`` makes them) without
+    a Python string a row."""
     import pyarrow.parquet as pq
 
     path = Path(path)
     try:
-        table = pq.read_table(path, page_checksum_verification=True)
+        file = pq.ParquetFile(path, page_checksum_verification=True)
+        wanted = [c for c in categories if c in file.schema_arrow.names and not
+                  pa_is_dictionary(file.schema_arrow.field(c).type)]
+        stored = file.schema_arrow
+        table = file.read() if not wanted else pq.ParquetFile(path, page_checksum_verification=True,
+                                                              read_dictionary=wanted).read()
     except FileNotFoundError:
         raise
     except Exception as e:  # anything failing while parsing means the file cannot be trusted
@@ -328,13 +335,22 @@ def load_table(path: Path) -> pd.DataFrame:
     meta = _table_header(path, table.schema.metadata)
     if meta["schema_version"] >= 2 and (meta.get("columns") != table.column_names
                                         or meta.get("rows") != table.num_rows
-                                        or meta.get("schema_sha256") != _schema_digest(table)):
+                                        or meta.get("schema_sha256") != _schema_digest(stored)):
         raise ResultFileError(f"{path}: corrupted table (its {table.num_rows} rows of {table.column_names} "
                               f"or their types differ from its header's {meta.get('rows')} rows of {meta.get('columns')})")
     try:
-        return table.to_pandas()
+        df = table.to_pandas()
     except Exception as e:  # pandas' own metadata damaged
         raise ResultFileError(f"{path}: corrupted table ({_why(e)})") from None
+    for c in wanted:
+        df[c] = df[c].cat.reorder_categories(sorted(df[c].cat.categories))
+    return df
+
+
+def pa_is_dictionary(arrow_type) -> bool:
+    import pyarrow as pa
+
+    return pa.types.is_dictionary(arrow_type)
 
 
 # -- job records (json) ---------------------------------------------------------------------------

@@ -70,7 +70,7 @@ def job_rows(table: JobTable, configuration: int, swept: dict[str, dict[int, Any
     if head:
         df = pq.ParquetFile(table.path).read_row_group(0).slice(0, 1).to_pandas()
     else:
-        df = load_table(table.path)
+        df = load_table(table.path, categories=columns.TEXT)
     df.insert(0, "job", table.job)
     as_categories(df)
     for k, values in swept.items():
