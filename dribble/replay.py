@@ -95,39 +95,62 @@ def rebuild(meta: dict[str, Any], noise: float | None = None) -> Plugins:
     return Plugins(built["simulator"], learner, built["q_init"], built["transfer"], built["source"])
 
 
-def run_episode(plugins: Plugins, arrays: dict[str, np.ndarray], seed: int = 0, beta: float = 0.0) -> Trajectory:
-    """One greedy episode of the loaded policy (no learning), recorded step by step."""
-    sim, learner = plugins.simulator, plugins.learner
+def drawn_state(sim) -> tuple[list[int], list[int]]:
+    """Where the robot's pose (x, y, theta) and the ball (x, y) sit in ``sim.world``; a simulator that
+    keeps no world state, or does not say where they are (``state_layout()``), is refused."""
     layout = sim.state_layout() or {}
     if getattr(sim, "world", None) is None or any(k not in layout for k in DRAWN):
         raise ConfigError("simulator.name", sim.plugin_name, "a simulator that keeps its world state in `world` "
                           f"and names where {', '.join(DRAWN)} sit in it (state_layout()), so the episode can be drawn")
-    pose, where = [layout[k] for k in ("x", "y", "theta")], [layout[k] for k in ("ball_x", "ball_y")]
+    return [layout[k] for k in ("x", "y", "theta")], [layout[k] for k in ("ball_x", "ball_y")]
+
+
+class Recorder:
+    """One episode of a simulator, state by state, as a :class:`Trajectory` draws it.
+
+    Called as the protocol's ``on_step`` hook, ``recorder(simulator, action, obs, rewards, info)``
+    (``action`` None: the reset, which starts a new episode); :meth:`trajectory` is the episode so far.
+    A replay records its episode so, and the adapters' ``render_mode="rgb_array"`` their steps."""
+
+    def __init__(self, sim):
+        self.pose, self.where = drawn_state(sim)
+        g = sim.field_geometry()
+        self.setting = dict(dt=float(sim.dt), report_speedup=float(sim.report_speedup),
+                            target=(float(g["target"][0]), float(g["target"][1])), goal_x=float(g["goal_x"]),
+                            field_half_width=float(g["field_half_width"]),
+                            thresholds=tuple(float(t) for t in g["thresholds"]))
+        self.robot, self.ball, self.observed, self.speeds, self.fault, self.ends = [], [], [], [], [], []
+
+    def __call__(self, simulator, action, obs, rewards, info) -> None:
+        if action is None:
+            for recorded in (self.robot, self.ball, self.observed, self.speeds, self.fault, self.ends):
+                recorded.clear()
+        else:
+            self.speeds.append(np.array(action, dtype=float))
+            self.fault.append(bool(info["fault"]))
+            self.ends.append(info["termination"])
+        self.robot.append(simulator.world[self.pose].copy())
+        self.ball.append(simulator.world[self.where].copy())
+        self.observed.append(np.array(obs))
+
+    def trajectory(self) -> Trajectory:
+        termination = self.ends[-1] if self.ends else "running"
+        return Trajectory(
+            robot=np.array(self.robot), ball=np.array(self.ball), obs=np.array(self.observed),
+            speeds=np.array(self.speeds).reshape(-1, 3), fault=np.array(self.fault, dtype=bool),
+            termination=termination if termination in TERMINATIONS else str(termination), **self.setting)
+
+
+def run_episode(plugins: Plugins, arrays: dict[str, np.ndarray], seed: int = 0, beta: float = 0.0) -> Trajectory:
+    """One greedy episode of the loaded policy (no learning), recorded step by step."""
+    sim, learner = plugins.simulator, plugins.learner
+    record = Recorder(sim)
     world_seq, agent_seq = np.random.SeedSequence(seed).spawn(2)
     sim.np_random = np.random.default_rng(world_seq)
     learner.begin_run(np.random.default_rng(agent_seq))
     learner.load_policy(arrays)
-    robot, ball, observed, speeds, fault, ends = [], [], [], [], [], []
-
-    def record(simulator, action, obs, rewards, info):  # the protocol's on_step hook; action None: the reset
-        if action is not None:
-            speeds.append(np.array(action, dtype=float))
-            fault.append(bool(info["fault"]))
-            ends.append(info["termination"])
-        robot.append(simulator.world[pose].copy())
-        ball.append(simulator.world[where].copy())
-        observed.append(np.array(obs))
-
     generic_episodes(sim, learner, np.zeros(1), np.full(1, beta), False, on_step=record)
-    termination = ends[-1]
-    g = sim.field_geometry()
-    return Trajectory(
-        robot=np.array(robot), ball=np.array(ball), obs=np.array(observed), speeds=np.array(speeds),
-        fault=np.array(fault), termination=termination if termination in TERMINATIONS else str(termination),
-        dt=float(sim.dt), report_speedup=float(sim.report_speedup),
-        target=(float(g["target"][0]), float(g["target"][1])), goal_x=float(g["goal_x"]),
-        field_half_width=float(g["field_half_width"]), thresholds=tuple(float(t) for t in g["thresholds"]),
-    )
+    return record.trajectory()
 
 
 # -- drawing ---------------------------------------------------------------------------------
@@ -285,69 +308,122 @@ def _shade_faults(ax, t: np.ndarray, fault: np.ndarray) -> None:
         ax.axvspan(t[s], t[e], color=FAULT_COLOR, alpha=0.15, linewidth=0)
 
 
-def animate(traj: Trajectory, paths: list[Path], label: str = "", frames: int = 120, fps: int = 12,
-            ball_radius: float = 32.5) -> list[Path]:
-    """An overview of the field beside a close-up that follows the robot, saved to each of ``paths`` by
-    its suffix: ``.gif`` (Pillow), ``.mp4`` (ffmpeg)."""
-    import matplotlib
+class EpisodeFigure:
+    """The animation's figure: an overview of the field, with the paths so far, beside a close-up that
+    follows the robot. :meth:`draw` sets it to the state after ``i`` steps of an episode; one figure draws
+    every frame (a replay's GIF and MP4, and the adapters' ``render_mode="rgb_array"`` frames,
+    :meth:`frame`).
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib import animation
-    from matplotlib.patches import Circle, Polygon
+    The overview is fitted to ``traj``'s whole path, once (a replay knows its episode); ``follow=True``
+    refits it to the path so far at each :meth:`frame` (an episode still running). Built on matplotlib's
+    Agg canvas without pyplot, so it changes no backend and needs no closing.
+    """
 
-    idx = np.unique(np.linspace(0, traj.steps, min(frames, traj.steps + 1)).round().astype(int))
-    fig, (ax, zoom) = plt.subplots(1, 2, figsize=(11.0, 4.3), gridspec_kw={"width_ratios": [2.3, 1.0]},
-                                   constrained_layout=True)
-    _field(ax, traj)
-    _frame_path(ax, traj)
-    robot_trail, = ax.plot([], [], color=ROBOT_COLOR, linewidth=1.5, label="robot")
-    ball_trail, = ax.plot([], [], color=BALL_COLOR, linewidth=1.2, label="ball")
-    robot_dot, = ax.plot([], [], "o", color=ROBOT_COLOR, markersize=6)
-    ball_dot, = ax.plot([], [], "o", color=BALL_COLOR, markersize=5, markeredgecolor="k")
-    ax.legend(loc="upper left", fontsize=8)
-    fig.suptitle(title(traj, label).replace("\n", ", "), fontsize=11)
+    def __init__(self, traj: Trajectory, label: str = "", ball_radius: float = 32.5, dpi: float | None = None,
+                 follow: bool = False):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+        from matplotlib.patches import Circle, Polygon
 
-    zoom.set_aspect("equal")
-    zoom.set_xlabel("x (mm)")
-    zoom.set_ylabel("y (mm)")
-    body = Polygon(np.zeros((3, 2)), closed=True, color=ROBOT_COLOR, alpha=0.85)
-    ball = Circle((0.0, 0.0), ball_radius, color=BALL_COLOR, ec="k")
-    zoom.add_patch(body)
-    zoom.add_patch(ball)
-    zoom_trail, = zoom.plot([], [], color=BALL_COLOR, linewidth=1.0, alpha=0.6)
-    info = zoom.text(0.02, 0.98, "", transform=zoom.transAxes, va="top", fontsize=8, family="monospace")
+        self.label, self.follow = label, follow
+        fig = Figure(figsize=(11.0, 4.3), dpi=dpi, constrained_layout=True)
+        FigureCanvasAgg(fig)
+        ax, zoom = fig.subplots(1, 2, gridspec_kw={"width_ratios": [2.3, 1.0]})
+        _field(ax, traj)
+        self.limits = _path_limits(traj)
+        _frame_path(ax, traj)
+        self.robot_trail, = ax.plot([], [], color=ROBOT_COLOR, linewidth=1.5, label="robot")
+        self.ball_trail, = ax.plot([], [], color=BALL_COLOR, linewidth=1.2, label="ball")
+        self.robot_dot, = ax.plot([], [], "o", color=ROBOT_COLOR, markersize=6)
+        self.ball_dot, = ax.plot([], [], "o", color=BALL_COLOR, markersize=5, markeredgecolor="k")
+        ax.legend(loc="upper left", fontsize=8)
+        self.title = fig.suptitle(title(traj, label).replace("\n", ", "), fontsize=11)
 
-    def draw(n: int):
-        i = idx[n]
+        zoom.set_aspect("equal")
+        zoom.set_xlabel("x (mm)")
+        zoom.set_ylabel("y (mm)")
+        self.body = Polygon(np.zeros((3, 2)), closed=True, color=ROBOT_COLOR, alpha=0.85)
+        self.ball = Circle((0.0, 0.0), ball_radius, color=BALL_COLOR, ec="k")
+        zoom.add_patch(self.body)
+        zoom.add_patch(self.ball)
+        self.zoom_trail, = zoom.plot([], [], color=BALL_COLOR, linewidth=1.0, alpha=0.6)
+        self.info = zoom.text(0.02, 0.98, "", transform=zoom.transAxes, va="top", fontsize=8, family="monospace")
+        self.fig, self.ax, self.zoom = fig, ax, zoom
+
+        self.draw(traj, 0)
+        fig.canvas.draw()
+        fig.set_layout_engine("none")  # lay out once: the frames then only redraw their artists
+
+    def draw(self, traj: Trajectory, i: int):
+        """The artists at the state after step ``i`` of ``traj`` (0: the first decision's)."""
         r, b = traj.robot[: i + 1], traj.ball[: i + 1]
-        robot_trail.set_data(r[:, 0] / 1000.0, r[:, 1] / 1000.0)
-        ball_trail.set_data(b[:, 0] / 1000.0, b[:, 1] / 1000.0)
-        robot_dot.set_data([r[-1, 0] / 1000.0], [r[-1, 1] / 1000.0])
-        ball_dot.set_data([b[-1, 0] / 1000.0], [b[-1, 1] / 1000.0])
+        self.robot_trail.set_data(r[:, 0] / 1000.0, r[:, 1] / 1000.0)
+        self.ball_trail.set_data(b[:, 0] / 1000.0, b[:, 1] / 1000.0)
+        self.robot_dot.set_data([r[-1, 0] / 1000.0], [r[-1, 1] / 1000.0])
+        self.ball_dot.set_data([b[-1, 0] / 1000.0], [b[-1, 1] / 1000.0])
         x, y, th = r[-1]
         c, s = math.cos(math.radians(th)), math.sin(math.radians(th))
         shape = np.array([[40.0, 0.0], [-80.0, 70.0], [-80.0, -70.0]])  # a wedge pointing along the heading
-        body.set_xy(np.column_stack([x + c * shape[:, 0] - s * shape[:, 1], y + s * shape[:, 0] + c * shape[:, 1]]))
-        ball.center = (b[-1, 0], b[-1, 1])
-        zoom_trail.set_data(b[max(0, i - 60):, 0], b[max(0, i - 60):, 1])
+        self.body.set_xy(np.column_stack([x + c * shape[:, 0] - s * shape[:, 1],
+                                          y + s * shape[:, 0] + c * shape[:, 1]]))
+        self.ball.center = (b[-1, 0], b[-1, 1])
+        self.zoom_trail.set_data(b[max(0, i - 60):, 0], b[max(0, i - 60):, 1])
         # the close-up follows the robot, widening so the ball stays in view (within limits)
         half = min(3000.0, max(500.0, 1.3 * math.hypot(b[-1, 0] - x, b[-1, 1] - y) + 150.0))
-        zoom.set_xlim(x - half, x + half)
-        zoom.set_ylim(y - half, y + half)
-        v = traj.speeds[min(i, traj.steps - 1)]
+        self.zoom.set_xlim(x - half, x + half)
+        self.zoom.set_ylim(y - half, y + half)
+        v = traj.speeds[min(i, traj.steps - 1)] if traj.steps else np.full(3, np.nan)  # nan: none requested yet
         o = traj.obs[i]
         fault = i > 0 and bool(traj.fault[i - 1])
-        info.set_text(f"t = {i * traj.dt / traj.report_speedup:6.1f} s  step {i}\n"
-                      f"rho {o[0]:6.0f} mm  gamma {o[1]:6.1f}  phi {o[2]:6.1f}\n"
-                      f"v = ({v[0]:5.1f}, {v[1]:5.1f}, {v[2]:5.1f})" + ("\nFAULT" if fault else ""))
-        info.set_color(FAULT_COLOR if fault else "k")
-        return robot_trail, ball_trail, robot_dot, ball_dot, body, ball, zoom_trail, info
+        self.info.set_text(f"t = {i * traj.dt / traj.report_speedup:6.1f} s  step {i}\n"
+                           f"rho {o[0]:6.0f} mm  gamma {o[1]:6.1f}  phi {o[2]:6.1f}\n"
+                           f"v = ({v[0]:5.1f}, {v[1]:5.1f}, {v[2]:5.1f})" + ("\nFAULT" if fault else ""))
+        self.info.set_color(FAULT_COLOR if fault else "k")
+        return (self.robot_trail, self.ball_trail, self.robot_dot, self.ball_dot, self.body, self.ball,
+                self.zoom_trail, self.info)
 
-    draw(0)
-    fig.canvas.draw()
-    fig.set_layout_engine("none")  # lay out once: the frames then only redraw their artists
-    anim = animation.FuncAnimation(fig, draw, frames=len(idx), blit=False)
+    def frame(self, traj: Trajectory) -> np.ndarray:
+        """The state after ``traj``'s last step as an H x W x 3 uint8 image (titled with the episode so
+        far; with ``follow``, the overview fitted to its path so far)."""
+        if self.follow:
+            limits = _path_limits(traj)
+            if limits != self.limits:
+                self.limits, self.background = limits, None
+                self.ax.set_xlim(*limits[0])
+                self.ax.set_ylim(*limits[1])
+        self.title.set_text(title(traj, self.label).replace("\n", ", "))
+        moving = self.draw(traj, traj.steps)[:4]  # the overview's; the close-up is redrawn whole
+        # What lies over the paths in the overview (spines, labels, the target, the legend), drawn after
+        # them as a full draw orders them by zorder; the rest of the overview is a background kept
+        # between frames (redrawn when the overview is refitted), so the axes' text is drawn once.
+        over = sorted((a for a in self.ax.get_children() if a.get_zorder() > max(m.get_zorder() for m in moving)
+                       and a.get_visible()), key=lambda a: a.get_zorder())
+        canvas = self.fig.canvas
+        if getattr(self, "background", None) is None:
+            drawn_later = [*moving, *over, self.zoom, self.title]
+            for a in drawn_later:
+                a.set_visible(False)
+            canvas.draw()
+            self.background = canvas.copy_from_bbox(self.fig.bbox)
+            for a in drawn_later:
+                a.set_visible(True)
+        canvas.restore_region(self.background)
+        for a in (*moving, *over):
+            self.ax.draw_artist(a)
+        self.fig.draw_artist(self.zoom)
+        self.fig.draw_artist(self.title)
+        return np.array(canvas.buffer_rgba())[:, :, :3]
+
+
+def animate(traj: Trajectory, paths: list[Path], label: str = "", frames: int = 120, fps: int = 12,
+            ball_radius: float = 32.5) -> list[Path]:
+    """An overview of the field beside a close-up that follows the robot (:class:`EpisodeFigure`), saved
+    to each of ``paths`` by its suffix: ``.gif`` (Pillow), ``.mp4`` (ffmpeg)."""
+    from matplotlib import animation
+
+    idx = np.unique(np.linspace(0, traj.steps, min(frames, traj.steps + 1)).round().astype(int))
+    figure = EpisodeFigure(traj, label, ball_radius)
+    anim = animation.FuncAnimation(figure.fig, lambda n: figure.draw(traj, idx[n]), frames=len(idx), blit=False)
     written = []
     for path in map(Path, paths):
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -356,7 +432,6 @@ def animate(traj: Trajectory, paths: list[Path], label: str = "", frames: int = 
         else:
             anim.save(path, writer=animation.PillowWriter(fps=fps), dpi=80)
         written.append(path)
-    plt.close(fig)
     return written
 
 
