@@ -90,6 +90,12 @@ class Simulator(Plugin, ABC):
         ``self.world``, for replays; None: the simulator keeps no such state."""
         return None
 
+    def max_steps(self) -> int | None:
+        """The number of steps after which the time limit truncates an episode (the step whose
+        ``truncated`` is true), for tools that need it beforehand (``dribble.adapters``: Gymnasium's
+        ``max_episode_steps``); None: the simulator has no such limit, or does not say."""
+        return None
+
     def field_geometry(self) -> dict[str, Any]:
         """The field a replay draws: ``target`` (x, y), ``goal_x``, ``field_half_width`` (mm),
         the fault ``thresholds`` (rho mm, gamma and phi degrees) and ``ball_radius`` (mm)."""

@@ -86,6 +86,36 @@ def test_registered_id_makes_the_env():
     env.close()
 
 
+@pytest.mark.parametrize("simulator", SIMULATORS)
+def test_the_made_env_spec_has_the_simulators_time_limit(simulator):
+    env = gymnasium.make(ENV_ID, simulator=simulator)
+    assert env.spec.max_episode_steps == make_simulator(simulator).max_steps() == 5001  # the first step past 1000 s
+    assert env.spec.max_episode_steps == env.unwrapped.max_episode_steps
+
+
+def test_another_time_limit_is_the_spec_s_and_truncates_at_that_step():
+    env = gymnasium.make(ENV_ID, simulator_config={"noise": 0.0, "time_limit": 1.0})
+    assert env.spec.max_episode_steps == 6  # 6 * 0.2 s > 1 s; 5 * 0.2 s is not past it
+    env.reset(seed=0)
+    for step in range(1, 100):
+        _, _, terminated, truncated, info = env.step(np.array([0, 8, 8]))
+        if terminated or truncated:
+            break
+    assert (step, terminated, truncated, info["termination"]) == (6, False, True, "time_limit")
+    assert gymnasium.make(ENV_ID, max_episode_steps=3).spec.max_episode_steps == 3  # make's own still wins
+
+
+@pytest.mark.parametrize("dt, time_limit", [(0.2, 1.0), (0.3, 0.9), (0.25, 1.0), (0.2, 0.1), (0.2, 7.3)])
+def test_max_steps_is_the_step_the_simulator_truncates_at(dt, time_limit):
+    sim = make_simulator("kinematic", {"noise": 0.0, "dt": dt, "time_limit": time_limit})
+    sim.reset(seed=0)
+    for step in range(1, 200):
+        _, _, terminated, truncated, _ = sim.step(np.array([0.0, 0.0, 0.0]))  # the ball stays in front
+        if terminated or truncated:
+            break
+    assert (step, terminated, truncated) == (sim.max_steps(), False, True)
+
+
 def test_an_episode_is_the_simulator_episode_with_the_summed_reward():
     env = DribbleEnv(simulator_config={"noise": 0.05})
     sim = make_simulator("kinematic", {"noise": 0.05})

@@ -23,6 +23,9 @@
 - Reward: r_x + r_y + r_theta (the centralized learner's reward); ``info["rewards"]`` has the three.
 - ``terminated``: goal, ball lost or left the field; ``truncated``: the simulator's time limit.
   ``info`` also has ``fault`` (ground truth, for %t_FS), ``termination`` and ``speeds``.
+- ``gymnasium.make`` wraps the environment in ``TimeLimit`` at its simulator's own limit
+  (``Simulator.max_steps``: 5001 steps of 0.2 s, the first past 1000 s), so ``env.spec.max_episode_steps``
+  is that limit for any ``simulator_config``; the simulator truncates at the same step.
 - Seeding: ``reset(seed=...)`` seeds the environment's ``np_random``, which the simulator draws
   from; a reset without a seed continues the stream.
 """
@@ -50,6 +53,7 @@ class DribbleEnv(gymnasium.Env):
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r}: expected None (use dribble-replay to draw an episode)")
         self.sim = make_simulator(simulator, simulator_config)
+        self.max_episode_steps = self.sim.max_steps()
         self.grids = action_grids(actions, learner)
         self.sizes = [len(g) for g in self.grids]
         self.low = np.array([g[0] for g in self.grids])
@@ -96,5 +100,16 @@ class DribbleEnv(gymnasium.Env):
         return observation(obs), float(rewards[0] + rewards[1] + rewards[2]), bool(terminated), bool(truncated), info
 
 
+def time_limited(**kwargs) -> gymnasium.Env:
+    """``DribbleEnv(**kwargs)`` in ``TimeLimit`` at its simulator's own limit (none when the simulator
+    has none): the registered id's entry point. The limit depends on the simulator and its config, so
+    the registration itself names none (``gymnasium.spec(ENV_ID).max_episode_steps`` is None); a
+    ``max_episode_steps`` given to ``gymnasium.make`` adds its own ``TimeLimit`` over this one."""
+    env = DribbleEnv(**kwargs)
+    if env.max_episode_steps is None:
+        return env
+    return gymnasium.wrappers.TimeLimit(env, env.max_episode_steps)
+
+
 if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="dribble.adapters.gym:DribbleEnv")
+    gymnasium.register(id=ENV_ID, entry_point="dribble.adapters.gym:time_limited")

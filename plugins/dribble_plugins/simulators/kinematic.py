@@ -1,6 +1,7 @@
 """``simulator=kinematic``: the dribbling model that produced the paper's numbers (MODEL.md)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -93,6 +94,17 @@ class WorldSimulator(Simulator):
     def state_layout(self) -> dict[str, int]:
         """Where each quantity sits in ``self.world``: :data:`.model.STATE`."""
         return {name: i for i, name in enumerate(model.STATE)}
+
+    def max_steps(self) -> int:
+        """The first step count n with n * dt > time_limit, as :func:`.model.termination` compares it
+        (5001 in both profiles: 5000 * 0.2 is not past 1000 s)."""
+        dt, limit = self.p.dt, self.p.time_limit
+        n = max(1, math.floor(limit / dt))
+        while n * dt <= limit:
+            n += 1
+        while n > 1 and (n - 1) * dt > limit:
+            n -= 1
+        return n
 
     def field_geometry(self) -> dict[str, Any]:
         c = self.cfg
