@@ -37,23 +37,35 @@ def test_a_box_of_speeds_gets_only_the_advice_to_normalize():
     assert "symmetric and normalized space" in advice
 
 
-def test_observation_bounds_are_finite_and_hold_every_observation():
+def test_observations_are_float32_in_tight_bounds_and_always_inside_them():
     env = DribbleEnv(simulator_config={"noise": 0.15})
     space = env.observation_space
-    assert np.isfinite(space.low).all() and np.isfinite(space.high).all()
-    assert space.low.tolist() == [0.0, -ANGLE_BOUND, -ANGLE_BOUND] and space.high[0] == RHO_BOUND
+    assert space.dtype == np.float32 and space.low.dtype == np.float32 and space.high.dtype == np.float32
+    # rho ends where the learners' state grid does (MODEL.md: rho 0:50:600), not at 20 m
+    from dribble.runner import plugin_config
+
+    grid = plugin_config("learner", {"name": "decentralized"})[1].state.rho
+    assert RHO_BOUND == grid.max == 600.0
+    np.testing.assert_array_equal(space.low, np.float32([0.0, -ANGLE_BOUND, -ANGLE_BOUND]))
+    np.testing.assert_array_equal(space.high, np.float32([600.0, ANGLE_BOUND, ANGLE_BOUND]))
     obs, _ = env.reset(seed=0)
     policy = np.random.default_rng(0)
-    for _ in range(3000):
-        assert space.contains(obs)
+    seen = []
+    for _ in range(5000):
+        assert obs.dtype == np.float32 and space.contains(obs)
+        seen.append(obs)
         obs, _, terminated, truncated, _ = env.step(policy.integers(0, 17, size=3))
         if terminated or truncated:
             obs, _ = env.reset()
+    seen = np.array(seen)
+    assert seen[:, 0].max() == RHO_BOUND  # reached (a random policy often loses the ball by metres)
+    assert np.abs(seen[:, 1:]).max() > 90.0  # a lost ball's last angles, inside the bound all the same
 
 
 def test_a_rho_past_the_bound_is_clipped_to_it():
     obs = observation(np.array([RHO_BOUND * 3, 10.0, -20.0]))
-    assert obs.tolist() == [RHO_BOUND, 10.0, -20.0] and observation_space().contains(obs)
+    assert obs.dtype == np.float32 and obs.tolist() == [RHO_BOUND, 10.0, -20.0]
+    assert observation_space().contains(obs)
 
 
 def test_the_joint_discrete_action_numbers_the_grids_as_the_centralized_learner():
@@ -123,13 +135,13 @@ def test_an_episode_is_the_simulator_episode_with_the_summed_reward():
     obs, _ = env.reset(seed=7)
     sim.np_random = np.random.default_rng(7)
     obs_sim, _ = sim.reset()
-    np.testing.assert_array_equal(obs, obs_sim)
+    np.testing.assert_array_equal(obs, observation(obs_sim))
     policy = np.random.default_rng(0)
     for _ in range(5000):
         action = policy.integers(0, 17, size=3)
         obs, reward, terminated, truncated, info = env.step(action)
         obs_sim, r, term_sim, trunc_sim, info_sim = sim.step(np.array([g[a] for g, a in zip(grids, action)]))
-        np.testing.assert_array_equal(obs, obs_sim)
+        np.testing.assert_array_equal(obs, observation(obs_sim))
         np.testing.assert_array_equal(info["rewards"], r)
         assert reward == r[0] + r[1] + r[2]
         assert (terminated, truncated, info["termination"]) == (term_sim, trunc_sim, info_sim["termination"])
@@ -221,7 +233,7 @@ def test_each_agent_gets_its_own_reward_until_all_are_done(pettingzoo):
         speeds = [env.grids[a][actions[a]] for a in ("x", "y", "theta")]
         obs, r, terminated, truncated, _ = sim.step(np.array(speeds))
         assert rewards == {"x": r[0], "y": r[1], "theta": r[2]}
-        np.testing.assert_array_equal(observations["theta"], obs)
+        np.testing.assert_array_equal(observations["theta"], observation(obs))
         assert set(terminations.values()) == {terminated} and set(truncations.values()) == {truncated}
     assert terminated or truncated
 

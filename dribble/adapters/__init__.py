@@ -9,8 +9,8 @@
   ``action_mode`` ``discrete`` (default), ``speeds`` or ``normalized``, per agent.
 
 Both wrap any registered simulator (``kinematic``, ``physics``, or a plugin's), built and checked
-from its config exactly as a job builds it; observations are the simulator's (rho, gamma, phi), in
-finite bounds (:func:`observation_space`). This module needs neither package; each adapter imports its own.
+from its config exactly as a job builds it; observations are the simulator's (rho, gamma, phi) as
+float32, in the bounds the learners observe (:func:`observation_space`). This module needs neither package; each adapter imports its own.
 """
 from __future__ import annotations
 
@@ -50,24 +50,25 @@ def action_grids(actions: Mapping[str, Any] | None = None, learner: str = "decen
     return grids
 
 
-# rho: a distance on the field (8 m to the target, 6 m wide), so never near 20 m; an observation past it
-# is clipped to it, so that every observation lies in the space.
-RHO_BOUND = 20000.0
+# rho: the learners' state grid ends at 600 mm in both profiles (MODEL.md, state features: rho 0:50:600;
+# StateGrids.rho): past it their features see the grid's last cell, so the observation is clipped there,
+# as they observe it. Unclipped, rho reaches several metres (a kicked ball rolls up to about 3.5 m).
+RHO_BOUND = 600.0
+OBS_LOW = np.array([0.0, -ANGLE_BOUND, -ANGLE_BOUND])
+OBS_HIGH = np.array([RHO_BOUND, ANGLE_BOUND, ANGLE_BOUND])
 
 
 def observation_space():
-    """(rho, gamma, phi): rho in [0, RHO_BOUND] (mm), angles within ANGLE_BOUND (deg)."""
+    """(rho, gamma, phi) as float32: rho in [0, RHO_BOUND] (mm), angles within ANGLE_BOUND (deg)."""
     from gymnasium import spaces
 
-    return spaces.Box(low=np.array([0.0, -ANGLE_BOUND, -ANGLE_BOUND]),
-                      high=np.array([RHO_BOUND, ANGLE_BOUND, ANGLE_BOUND]), dtype=np.float64)
+    return spaces.Box(low=OBS_LOW.astype(np.float32), high=OBS_HIGH.astype(np.float32), dtype=np.float32)
 
 
 def observation(obs) -> np.ndarray:
-    """A copy of the simulator's observation, in :func:`observation_space` (rho clipped to RHO_BOUND)."""
-    out = np.array(obs, dtype=np.float64)
-    out[0] = min(out[0], RHO_BOUND)
-    return out
+    """The simulator's observation in :func:`observation_space`: float32, rho clipped to RHO_BOUND (and
+    the angles to ANGLE_BOUND, which they pass only at NOISE above 4)."""
+    return np.clip(np.asarray(obs, dtype=np.float64), OBS_LOW, OBS_HIGH).astype(np.float32)
 
 
 def from_normalized(action, low: np.ndarray, high: np.ndarray) -> np.ndarray:

@@ -6,8 +6,9 @@
     obs, info = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
-- Observation: ``Box`` (rho mm in [0, 20000], gamma and phi deg in [-181.8, 181.8]), float64, as the
-  learners observe it (rho clipped to the bound, which an episode does not reach).
+- Observation: a float32 ``Box``, rho mm in [0, 600] and gamma, phi deg in [-181.8, 181.8], as the
+  learners observe it: rho clipped to the end of their state grid (MODEL.md, rho 0:50:600), past which
+  their features tell no difference; the angles within +-180 deg times the perception error.
 - Action (``action_mode``), all on the speed grids of a learner's ``actions`` config (``learner``,
   ``decentralized`` by default: 17 x 17 x 17 in the original profile) or their ranges:
 

@@ -8,7 +8,7 @@
         observations, rewards, terminations, truncations, infos = env.step(actions)
 
 - Agents ``x``, ``y``, ``theta`` (one per speed component, MODEL.md, Learning), acting at once on
-  one state: each observes the shared (rho, gamma, phi), in finite bounds as ``DribbleEnv``'s, and
+  one state: each observes the shared (rho, gamma, phi), float32 in the bounds of ``DribbleEnv``'s, and
   acts on its own speed (``action_mode``): ``discrete`` (default), an index of its speed grid
   (``Discrete(17)`` each in the original profile); ``speeds``, a one-element ``Box`` of its speed
   within the grid's range; ``normalized``, a one-element float32 ``Box`` in [-1, 1] mapped linearly
