@@ -184,6 +184,39 @@ def test_bad_arguments_are_refused():
         DribbleEnv(action_mode="joint")
     with pytest.raises(ConfigError, match="simulator.noise=-1"):
         DribbleEnv(simulator_config={"noise": -1})
+    with pytest.raises(ValueError, match="render_mode='human': expected None or one of rgb_array"):
+        DribbleEnv(render_mode="human")
+
+
+# -- rendering --------------------------------------------------------------------------------
+
+def test_rgb_array_frames_are_the_replays_drawing_of_each_state():
+    env = DribbleEnv(render_mode="rgb_array", simulator_config={"noise": 0.1})
+    assert "rgb_array" in env.metadata["render_modes"] and env.metadata["render_fps"] == 7.5  # steps per t_DP second
+    assert DribbleEnv().render() is None
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.render()
+    env.reset(seed=0)
+    policy = np.random.default_rng(2)
+    for step in range(40):
+        frame = env.render()
+        assert frame.shape == (344, 880, 3) and frame.dtype == np.uint8
+        figure = env.renderer.figure  # one figure for every frame, drawn in part: as if drawn in full
+        figure.fig.canvas.draw()
+        np.testing.assert_array_equal(frame, np.asarray(figure.fig.canvas.buffer_rgba())[:, :, :3])
+        _, _, terminated, truncated, _ = env.step(policy.integers(0, 17, size=3))
+        if terminated or truncated:
+            break
+    assert env.renderer.figure is figure and step > 3
+    assert not np.array_equal(env.render(), frame)
+    env.reset(seed=0)
+    env.render()
+    assert env.renderer.recorder.trajectory().steps == 0  # a reset starts the drawing anew
+
+
+def test_gymnasium_checks_the_rendering_too():
+    env = gymnasium.make(ENV_ID, render_mode="rgb_array")
+    assert warnings_of(check_env, env.unwrapped) == []
 
 
 # -- PettingZoo -------------------------------------------------------------------------------
@@ -236,6 +269,23 @@ def test_each_agent_gets_its_own_reward_until_all_are_done(pettingzoo):
         np.testing.assert_array_equal(observations["theta"], observation(obs))
         assert set(terminations.values()) == {terminated} and set(truncations.values()) == {truncated}
     assert terminated or truncated
+
+
+def test_pettingzoo_frames_are_the_gymnasium_envs(pettingzoo):
+    from dribble.adapters.pettingzoo import DribbleParallelEnv
+
+    parallel = DribbleParallelEnv(render_mode="rgb_array", simulator_config={"noise": 0.1})
+    joint = DribbleEnv(render_mode="rgb_array", simulator_config={"noise": 0.1})
+    assert parallel.metadata["render_modes"] == ["rgb_array"] and parallel.metadata["render_fps"] == 7.5
+    parallel.reset(seed=4)
+    joint.reset(seed=4)
+    for action in ([16, 8, 8], [12, 10, 6], [16, 8, 8]):
+        parallel.step(dict(zip(("x", "y", "theta"), action)))
+        joint.step(np.array(action))
+    np.testing.assert_array_equal(parallel.render(), joint.render())
+    assert DribbleParallelEnv().render() is None
+    with pytest.raises(ValueError, match="render_mode='human'"):
+        DribbleParallelEnv(render_mode="human")
 
 
 def test_the_action_grids_are_the_learners():

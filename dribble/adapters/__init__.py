@@ -10,7 +10,9 @@
 
 Both wrap any registered simulator (``kinematic``, ``physics``, or a plugin's), built and checked
 from its config exactly as a job builds it; observations are the simulator's (rho, gamma, phi) as
-float32, in the bounds the learners observe (:func:`observation_space`). This module needs neither package; each adapter imports its own.
+float32, in the bounds the learners observe (:func:`observation_space`). ``render_mode="rgb_array"``
+draws each state as ``dribble-replay``'s animation does (:class:`Renderer`). This module needs neither
+package; each adapter imports its own.
 """
 from __future__ import annotations
 
@@ -80,3 +82,45 @@ def from_normalized(action, low: np.ndarray, high: np.ndarray) -> np.ndarray:
 def check_mode(mode: str, modes: tuple[str, ...]) -> None:
     if mode not in modes:
         raise ValueError(f"action_mode={mode!r}: expected one of {', '.join(modes)}")
+
+
+def render_fps(sim: Simulator) -> float:
+    """Frames (steps) per second of reported time, t_DP = steps * dt / report_speedup (7.5 for both
+    profiles): a video of an episode lasts its t_DP."""
+    return float(sim.report_speedup) / float(sim.dt)
+
+
+class Renderer:
+    """``render_mode="rgb_array"``: each state of an episode drawn as ``dribble-replay``'s animation
+    draws it (:class:`dribble.replay.EpisodeFigure`: the field, the paths so far, the robot, the ball and
+    the target, with a close-up that follows the robot), as an H x W x 3 uint8 array (880 x 344).
+
+    The simulator must keep its world state and say where the robot and the ball sit in it, as a
+    replay needs (``dribble.replay.drawn_state``). One figure draws every frame of the environment.
+    """
+
+    dpi = 80  # the GIF's: 880 x 344 pixels
+
+    def __init__(self, sim: Simulator, label: str):
+        from ..replay import Recorder
+
+        self.sim, self.label = sim, label
+        self.recorder = Recorder(sim)  # refuses a simulator it cannot draw
+        self.figure = None
+
+    def reset(self, obs) -> None:
+        self.recorder(self.sim, None, obs, None, None)
+
+    def step(self, speeds, obs, info) -> None:
+        self.recorder(self.sim, speeds, obs, None, info)
+
+    def render(self) -> np.ndarray:
+        from ..replay import EpisodeFigure
+
+        if not self.recorder.robot:
+            raise RuntimeError("render() before reset(): there is no state to draw yet")
+        traj = self.recorder.trajectory()
+        if self.figure is None:
+            radius = float(self.sim.field_geometry().get("ball_radius", 32.5))
+            self.figure = EpisodeFigure(traj, self.label, radius, dpi=self.dpi, follow=True)
+        return self.figure.frame(traj)

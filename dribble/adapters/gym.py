@@ -27,6 +27,10 @@
 - ``gymnasium.make`` wraps the environment in ``TimeLimit`` at its simulator's own limit
   (``Simulator.max_steps``: 5001 steps of 0.2 s, the first past 1000 s), so ``env.spec.max_episode_steps``
   is that limit for any ``simulator_config``; the simulator truncates at the same step.
+- ``render_mode="rgb_array"``: ``render()`` draws the state after the last step as ``dribble-replay``'s
+  animation does (field, paths, robot, ball, target and a close-up; an 880 x 344 x 3 uint8 array), at
+  ``metadata["render_fps"]`` = report_speedup / dt (7.5) frames per second, so that
+  ``gymnasium.wrappers.RecordVideo`` records a video as long as the episode's t_DP.
 - Seeding: ``reset(seed=...)`` seeds the environment's ``np_random``, which the simulator draws
   from; a reset without a seed continues the stream.
 """
@@ -38,23 +42,26 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from . import action_grids, check_mode, from_normalized, make_simulator, observation, observation_space
+from . import (Renderer, action_grids, check_mode, from_normalized, make_simulator, observation, observation_space,
+               render_fps)
 
 ENV_ID = "dribble/Dribble-v0"
 ACTION_MODES = ("multidiscrete", "discrete", "speeds", "normalized")
+RENDER_MODES = ("rgb_array",)
 
 
 class DribbleEnv(gymnasium.Env):
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 7.5}  # per environment: its simulator's
 
     def __init__(self, simulator: str = "kinematic", simulator_config: Mapping[str, Any] | None = None,
                  actions: Mapping[str, Any] | None = None, action_mode: str = "multidiscrete",
                  render_mode: str | None = None, learner: str = "decentralized"):
         check_mode(action_mode, ACTION_MODES)
-        if render_mode is not None:
-            raise ValueError(f"render_mode={render_mode!r}: expected None (use dribble-replay to draw an episode)")
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode={render_mode!r}: expected None or one of {', '.join(RENDER_MODES)}")
         self.sim = make_simulator(simulator, simulator_config)
         self.max_episode_steps = self.sim.max_steps()
+        self.metadata = {**self.metadata, "render_fps": render_fps(self.sim)}
         self.grids = action_grids(actions, learner)
         self.sizes = [len(g) for g in self.grids]
         self.low = np.array([g[0] for g in self.grids])
@@ -70,6 +77,7 @@ class DribbleEnv(gymnasium.Env):
         else:
             self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(3,), dtype=np.float32)
         self.render_mode = render_mode
+        self.renderer = Renderer(self.sim, f"{simulator} simulator, NOISE {self.sim.noise:g}") if render_mode else None
 
     def indices(self, joint: int) -> tuple[int, int, int]:
         """The three grid indices (i_vx, i_vy, i_vtheta) of a joint index of ``action_mode="discrete"``."""
@@ -91,6 +99,8 @@ class DribbleEnv(gymnasium.Env):
         super().reset(seed=seed)
         self.sim.np_random = self.np_random  # one stream: unseeded resets continue it
         obs, info = self.sim.reset()
+        if self.renderer:
+            self.renderer.reset(obs)
         return observation(obs), dict(info)
 
     def step(self, action):
@@ -98,7 +108,13 @@ class DribbleEnv(gymnasium.Env):
         obs, rewards, terminated, truncated, info = self.sim.step(speeds)
         rewards = np.asarray(rewards, dtype=np.float64)
         info = {**info, "rewards": rewards, "speeds": speeds}
+        if self.renderer:
+            self.renderer.step(speeds, obs, info)
         return observation(obs), float(rewards[0] + rewards[1] + rewards[2]), bool(terminated), bool(truncated), info
+
+    def render(self):
+        """The state after the last step (``render_mode="rgb_array"``), else None."""
+        return self.renderer.render() if self.renderer else None
 
 
 def time_limited(**kwargs) -> gymnasium.Env:

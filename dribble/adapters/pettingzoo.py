@@ -17,6 +17,8 @@
 - All three terminate (goal, ball lost, left the field) or are truncated (time limit) together;
   after that ``agents`` is empty until the next ``reset``. ``infos`` carry ``fault`` and ``termination``.
 - Seeding: ``reset(seed=...)`` seeds the simulator's stream; a reset without a seed continues it.
+- ``render_mode="rgb_array"``: ``render()`` draws the state as ``DribbleEnv``'s does (``dribble-replay``'s
+  animation), at ``metadata["render_fps"]`` frames per second.
 """
 from __future__ import annotations
 
@@ -28,25 +30,29 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from ..interfaces import AGENTS
-from . import action_grids, check_mode, from_normalized, make_simulator, observation, observation_space
+from . import (Renderer, action_grids, check_mode, from_normalized, make_simulator, observation, observation_space,
+               render_fps)
 
 ACTION_MODES = ("discrete", "speeds", "normalized")
+RENDER_MODES = ("rgb_array",)
 
 
 class DribbleParallelEnv(ParallelEnv):
-    metadata = {"name": "dribble_v0", "render_modes": []}
+    metadata = {"name": "dribble_v0", "render_modes": list(RENDER_MODES), "render_fps": 7.5}
 
     def __init__(self, simulator: str = "kinematic", simulator_config: Mapping[str, Any] | None = None,
                  actions: Mapping[str, Any] | None = None, action_mode: str = "discrete",
                  render_mode: str | None = None, learner: str = "decentralized"):
         check_mode(action_mode, ACTION_MODES)
-        if render_mode is not None:
-            raise ValueError(f"render_mode={render_mode!r}: expected None (use dribble-replay to draw an episode)")
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode={render_mode!r}: expected None or one of {', '.join(RENDER_MODES)}")
         self.sim = make_simulator(simulator, simulator_config)
+        self.metadata = {**self.metadata, "render_fps": render_fps(self.sim)}
         self.grids = dict(zip(AGENTS, action_grids(actions, learner)))
         self.possible_agents = list(AGENTS)
         self.agents: list[str] = []
         self.render_mode = render_mode
+        self.renderer = Renderer(self.sim, f"{simulator} simulator, NOISE {self.sim.noise:g}") if render_mode else None
         self._observation_space = observation_space()
         self.action_mode = action_mode
         if action_mode == "discrete":
@@ -70,6 +76,8 @@ class DribbleParallelEnv(ParallelEnv):
             self.sim.np_random = np.random.default_rng(seed)
         self.agents = list(self.possible_agents)
         obs, info = self.sim.reset()
+        if self.renderer:
+            self.renderer.reset(obs)
         return {a: observation(obs) for a in self.agents}, {a: dict(info) for a in self.agents}
 
     def speed(self, agent: str, action) -> float:
@@ -84,6 +92,8 @@ class DribbleParallelEnv(ParallelEnv):
     def step(self, actions: Mapping[str, Any]):
         speeds = np.array([self.speed(a, actions[a]) for a in self.possible_agents])
         obs, rewards, terminated, truncated, info = self.sim.step(speeds)
+        if self.renderer:
+            self.renderer.step(speeds, obs, info)
         agents = self.agents
         observations = {a: observation(obs) for a in agents}
         reward = {a: float(rewards[i]) for i, a in enumerate(self.possible_agents) if a in agents}
@@ -95,7 +105,8 @@ class DribbleParallelEnv(ParallelEnv):
         return observations, reward, terminations, truncations, infos
 
     def render(self):
-        return None
+        """The state after the last step (``render_mode="rgb_array"``), else None."""
+        return self.renderer.render() if self.renderer else None
 
     def close(self):
         pass
