@@ -219,6 +219,21 @@ def test_gymnasium_checks_the_rendering_too():
     assert warnings_of(check_env, env.unwrapped) == []
 
 
+def test_record_video_writes_an_episode(tmp_path):
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+
+    env = RecordVideo(gymnasium.make(ENV_ID, render_mode="rgb_array", simulator_config={"time_limit": 2.0}),
+                      str(tmp_path / "videos"), episode_trigger=lambda episode: True, name_prefix="dribble")
+    env.reset(seed=0)
+    truncated = terminated = False
+    while not (terminated or truncated):
+        _, _, terminated, truncated, _ = env.step(np.array([0, 8, 8]))
+    env.close()
+    [video] = (tmp_path / "videos").glob("*.mp4")
+    assert video.name == "dribble-episode-0.mp4" and video.stat().st_size > 0
+
+
 # -- PettingZoo -------------------------------------------------------------------------------
 
 @pytest.fixture
