@@ -252,6 +252,24 @@ def test_pettingzoo_parallel_api(pettingzoo, simulator, action_mode):
     assert warnings_of(parallel_api_test, env, num_cycles=300) == []
 
 
+def test_the_versioned_factory_makes_it_as_pettingzoo_makes_its_environments(pettingzoo):
+    from pettingzoo.test import api_test, parallel_api_test
+
+    from dribble.adapters import dribble_v0
+    from dribble.adapters.pettingzoo import DribbleParallelEnv
+
+    env = dribble_v0.parallel_env()
+    assert isinstance(env, DribbleParallelEnv) and env.metadata["name"] == "dribble_v0"
+    assert warnings_of(parallel_api_test, env, num_cycles=300) == []
+    drawn = dribble_v0.parallel_env(render_mode="rgb_array", simulator_config={"noise": 0.1})
+    assert warnings_of(parallel_api_test, drawn, num_cycles=20) == []
+    drawn.reset(seed=0)
+    assert drawn.render().shape == (344, 880, 3) and dribble_v0.parallel_env().render() is None
+    # the AEC form, one agent at a time: PettingZoo only advises names like "player_0" (the paper's are x, y, theta)
+    advice = set(warnings_of(api_test, dribble_v0.env(), num_cycles=100))
+    assert advice <= {'We recommend agents to be named in the format <descriptor>_<number>, like "player_0"'}
+
+
 def test_pettingzoo_continuous_actions_are_each_agents_speed(pettingzoo):
     from dribble.adapters.pettingzoo import DribbleParallelEnv
 

@@ -1,12 +1,15 @@
 """Adapters to the RL ecosystem (the optional extra ``dribble-rl[adapters]``: gymnasium, pettingzoo).
 
 - :mod:`dribble.adapters.gym`: ``DribbleEnv``, a Gymnasium environment with one joint action, reward
-  r_x + r_y + r_theta. ``action_mode``: ``multidiscrete`` (three grid indices, default), ``discrete``
-  (one joint index, ``Discrete(17^3)``, for DQN-style agents), ``speeds`` (a ``Box`` of speeds) or
-  ``normalized`` (a ``Box`` in [-1, 1] mapped to each speed range).
+  r_x + r_y + r_theta, registered as ``dribble/Dribble-v0`` (``gymnasium.make`` gives it its simulator's
+  time limit as ``spec.max_episode_steps``). ``action_mode``: ``multidiscrete`` (three grid indices,
+  default), ``discrete`` (one joint index, ``Discrete(17^3)``, for DQN-style agents), ``speeds`` (a
+  ``Box`` of speeds) or ``normalized`` (a ``Box`` in [-1, 1] mapped to each speed range).
 - :mod:`dribble.adapters.pettingzoo`: ``DribbleParallelEnv``, a PettingZoo parallel environment with
   the paper's three agents ``x``, ``y``, ``theta``, each with its own action grid and reward;
   ``action_mode`` ``discrete`` (default), ``speeds`` or ``normalized``, per agent.
+  :mod:`dribble.adapters.dribble_v0` makes it as PettingZoo's environments are made
+  (``dribble_v0.parallel_env()``, ``dribble_v0.env()``).
 
 Both wrap any registered simulator (``kinematic``, ``physics``, or a plugin's), built and checked
 from its config exactly as a job builds it; observations are the simulator's (rho, gamma, phi) as

@@ -1,7 +1,7 @@
 """``DribbleParallelEnv``: the paper's decentralized formulation as a PettingZoo parallel environment.
 
-    from dribble.adapters.pettingzoo import DribbleParallelEnv
-    env = DribbleParallelEnv(simulator="kinematic", simulator_config={"noise": 0.05})
+    from dribble.adapters import dribble_v0  # PettingZoo's way: dribble_v0.parallel_env(), dribble_v0.env()
+    env = dribble_v0.parallel_env(simulator="kinematic", simulator_config={"noise": 0.05})
     observations, infos = env.reset(seed=0)
     while env.agents:
         actions = {a: env.action_space(a).sample() for a in env.agents}
@@ -38,7 +38,8 @@ RENDER_MODES = ("rgb_array",)
 
 
 class DribbleParallelEnv(ParallelEnv):
-    metadata = {"name": "dribble_v0", "render_modes": list(RENDER_MODES), "render_fps": 7.5}
+    metadata = {"name": "dribble_v0", "render_modes": list(RENDER_MODES), "render_fps": 7.5,
+                "is_parallelizable": True}
 
     def __init__(self, simulator: str = "kinematic", simulator_config: Mapping[str, Any] | None = None,
                  actions: Mapping[str, Any] | None = None, action_mode: str = "discrete",
