@@ -10,16 +10,40 @@ set. The observation (rho mm, gamma and phi deg) has finite bounds, so Gymnasium
 
 A few thousand steps is a smoke run (the paper's learners take about 2000 episodes of up to a few
 hundred steps each); it prints the greedy policy's episodes before and after training.
+
+It runs with one thread per process (:func:`one_thread_per_process`), as ``dribble``'s jobs do: a
+128 x 128 network on the CPU gains nothing from more, and several runs side by side (seeds, a sweep)
+would otherwise each start a pool of threads as large as the machine. An exported
+``OMP_NUM_THREADS`` (and the other variables of ``THREAD_VARS``) wins.
 """
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
+import os
 
-import gymnasium
-import numpy as np
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+if __name__ == "__main__":  # before numpy (imported below) sizes its BLAS thread pool
+    for _var in THREAD_VARS:
+        os.environ.setdefault(_var, "1")
 
-from dribble.adapters.gym import DribbleEnv
+import argparse  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import gymnasium  # noqa: E402
+import numpy as np  # noqa: E402
+
+from dribble.adapters.gym import DribbleEnv  # noqa: E402
+
+
+def one_thread_per_process() -> int:
+    """One thread per process unless the user exported another count: the variables of ``THREAD_VARS``
+    (read by BLAS, OpenMP and numba when they load, and inherited by child processes such as SB3's
+    ``SubprocVecEnv`` workers) and PyTorch's intra-op threads. Returns the count PyTorch uses."""
+    for var in THREAD_VARS:
+        os.environ.setdefault(var, "1")
+    import torch
+
+    torch.set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
+    return torch.get_num_threads()
 
 
 def make_env(noise: float = 0.05, time_limit: float = 60.0) -> gymnasium.Env:
@@ -55,6 +79,7 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
     parser.add_argument("--save", type=Path, default=None, help="write the trained model here (a .zip)")
     args = parser.parse_args(argv)
 
+    threads = one_thread_per_process()  # before SB3 builds the network
     from stable_baselines3 import DQN
 
     env = make_env()
@@ -65,6 +90,7 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
     before = evaluate(model, make_env(), args.episodes, seed=1000)
     model.learn(total_timesteps=args.steps)
     after = evaluate(model, make_env(), args.episodes, seed=1000)
+    print(f"torch threads: {threads}")
     for name, r in (("before", before), ("after", after)):
         print(f"{name} {args.steps} steps: return {r['return']:9.1f}  steps {r['steps']:6.1f}  goals {r['goals']:.0%}")
     if args.save:

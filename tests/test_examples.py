@@ -3,6 +3,9 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import os
+import sys
+import types
 from pathlib import Path
 
 import pytest
@@ -18,6 +21,20 @@ def load(name: str):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def test_the_sb3_example_runs_one_thread_per_process(monkeypatch):
+    pytest.importorskip("gymnasium")
+    example = load("train_sb3_dqn")
+    counts = []  # a stand-in for torch, which need not be installed
+    torch = types.SimpleNamespace(set_num_threads=counts.append, get_num_threads=lambda: counts[-1])
+    monkeypatch.setitem(sys.modules, "torch", torch)
+    for var in example.THREAD_VARS:
+        monkeypatch.delenv(var, raising=False)
+    assert example.one_thread_per_process() == 1 and counts == [1]
+    assert {os.environ[var] for var in example.THREAD_VARS} == {"1"}
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")  # an exported count wins
+    assert example.one_thread_per_process() == 3
 
 
 @pytest.mark.slow
