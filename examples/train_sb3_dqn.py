@@ -2,8 +2,8 @@
 
 DQN needs one discrete action: ``action_mode="discrete"`` numbers the 17 x 17 x 17 joint actions of
 the three speed grids (vx, vy, vtheta) as one ``Discrete(4913)``, the centralized learner's action
-set. The observation (rho mm, gamma and phi deg) has finite bounds, so Gymnasium's
-``RescaleObservation`` maps it to [-1, 1] for the network.
+set. The observation (rho mm, gamma and phi deg) is float32 in finite bounds (rho 0 to 600 mm), so
+Gymnasium's ``RescaleObservation`` maps it to [-1, 1] for the network.
 
     pip install -e '.[adapters]' stable-baselines3     # SB3 brings PyTorch
     python examples/train_sb3_dqn.py --steps 5000
@@ -52,7 +52,8 @@ def make_env(noise: float = 0.05, time_limit: float = 60.0) -> gymnasium.Env:
     ``time_limit`` (s) keeps a smoke run's episodes short; the paper's is 1000 s."""
     env = DribbleEnv(simulator="kinematic", simulator_config={"noise": noise, "time_limit": time_limit},
                      action_mode="discrete")
-    return gymnasium.wrappers.RescaleObservation(env, min_obs=-1.0, max_obs=1.0)
+    # float32 bounds, as the observation's: float ones would make a float64 Box, cast back with a warning
+    return gymnasium.wrappers.RescaleObservation(env, min_obs=np.float32(-1.0), max_obs=np.float32(1.0))
 
 
 def evaluate(model, env: gymnasium.Env, episodes: int, seed: int) -> dict[str, float]:

@@ -62,6 +62,20 @@ def test_observations_are_float32_in_tight_bounds_and_always_inside_them():
     assert np.abs(seen[:, 1:]).max() > 90.0  # a lost ball's last angles, inside the bound all the same
 
 
+def test_rescaled_observations_spread_rho_over_the_whole_range():
+    env = gymnasium.wrappers.RescaleObservation(DribbleEnv(simulator_config={"noise": 0.15}),
+                                                min_obs=np.float32(-1.0), max_obs=np.float32(1.0))
+    assert env.observation_space.dtype == np.float32
+    obs, _ = env.reset(seed=0)
+    assert obs[0] == pytest.approx(2 * 250.0 / RHO_BOUND - 1, abs=0.01)  # the ball 250 mm ahead: -0.17, not -0.975
+    policy = np.random.default_rng(1)
+    for _ in range(2000):
+        assert obs.dtype == np.float32 and env.observation_space.contains(obs)
+        obs, _, terminated, truncated, _ = env.step(policy.integers(0, 17, size=3))
+        if terminated or truncated:
+            obs, _ = env.reset()
+
+
 def test_a_rho_past_the_bound_is_clipped_to_it():
     obs = observation(np.array([RHO_BOUND * 3, 10.0, -20.0]))
     assert obs.dtype == np.float32 and obs.tolist() == [RHO_BOUND, 10.0, -20.0]
