@@ -349,6 +349,7 @@ class EpisodeFigure:
         self.zoom_trail, = zoom.plot([], [], color=BALL_COLOR, linewidth=1.0, alpha=0.6)
         self.info = zoom.text(0.02, 0.98, "", transform=zoom.transAxes, va="top", fontsize=8, family="monospace")
         self.fig, self.ax, self.zoom = fig, ax, zoom
+        self.background = None  # the overview without what frame() redraws, kept between frames
 
         self.draw(traj, 0)
         fig.canvas.draw()
@@ -399,7 +400,7 @@ class EpisodeFigure:
         over = sorted((a for a in self.ax.get_children() if a.get_zorder() > max(m.get_zorder() for m in moving)
                        and a.get_visible()), key=lambda a: a.get_zorder())
         canvas = self.fig.canvas
-        if getattr(self, "background", None) is None:
+        if self.background is None:
             drawn_later = [*moving, *over, self.zoom, self.title]
             for a in drawn_later:
                 a.set_visible(False)

@@ -51,7 +51,7 @@ RENDER_MODES = ("rgb_array",)
 
 
 class DribbleEnv(gymnasium.Env):
-    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 7.5}  # per environment: its simulator's
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 7.5}  # each env sets its simulator's render_fps
 
     def __init__(self, simulator: str = "kinematic", simulator_config: Mapping[str, Any] | None = None,
                  actions: Mapping[str, Any] | None = None, action_mode: str = "multidiscrete",
