@@ -2,24 +2,48 @@
 
 DQN needs one discrete action: ``action_mode="discrete"`` numbers the 17 x 17 x 17 joint actions of
 the three speed grids (vx, vy, vtheta) as one ``Discrete(4913)``, the centralized learner's action
-set. The observation (rho mm, gamma and phi deg) has finite bounds, so Gymnasium's
-``RescaleObservation`` maps it to [-1, 1] for the network.
+set. The observation (rho mm, gamma and phi deg) is float32 in finite bounds (rho 0 to 600 mm), so
+Gymnasium's ``RescaleObservation`` maps it to [-1, 1] for the network.
 
     pip install -e '.[adapters]' stable-baselines3     # SB3 brings PyTorch
     python examples/train_sb3_dqn.py --steps 5000
 
 A few thousand steps is a smoke run (the paper's learners take about 2000 episodes of up to a few
 hundred steps each); it prints the greedy policy's episodes before and after training.
+
+It runs with one thread per process (:func:`one_thread_per_process`), as ``dribble``'s jobs do: a
+128 x 128 network on the CPU gains nothing from more, and several runs side by side (seeds, a sweep)
+would otherwise each start a pool of threads as large as the machine. An exported
+``OMP_NUM_THREADS`` (and the other variables of ``THREAD_VARS``) wins.
 """
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
+import os
 
-import gymnasium
-import numpy as np
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+if __name__ == "__main__":  # before numpy (imported below) sizes its BLAS thread pool
+    for _var in THREAD_VARS:
+        os.environ.setdefault(_var, "1")
 
-from dribble.adapters.gym import DribbleEnv
+import argparse  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import gymnasium  # noqa: E402
+import numpy as np  # noqa: E402
+
+from dribble.adapters.gym import DribbleEnv  # noqa: E402
+
+
+def one_thread_per_process() -> int:
+    """One thread per process unless the user exported another count: the variables of ``THREAD_VARS``
+    (read by BLAS, OpenMP and numba when they load, and inherited by child processes such as SB3's
+    ``SubprocVecEnv`` workers) and PyTorch's intra-op threads. Returns the count PyTorch uses."""
+    for var in THREAD_VARS:
+        os.environ.setdefault(var, "1")
+    import torch
+
+    torch.set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
+    return torch.get_num_threads()
 
 
 def make_env(noise: float = 0.05, time_limit: float = 60.0) -> gymnasium.Env:
@@ -28,7 +52,8 @@ def make_env(noise: float = 0.05, time_limit: float = 60.0) -> gymnasium.Env:
     ``time_limit`` (s) keeps a smoke run's episodes short; the paper's is 1000 s."""
     env = DribbleEnv(simulator="kinematic", simulator_config={"noise": noise, "time_limit": time_limit},
                      action_mode="discrete")
-    return gymnasium.wrappers.RescaleObservation(env, min_obs=-1.0, max_obs=1.0)
+    # float32 bounds, as the observation's: float ones would make a float64 Box, cast back with a warning
+    return gymnasium.wrappers.RescaleObservation(env, min_obs=np.float32(-1.0), max_obs=np.float32(1.0))
 
 
 def evaluate(model, env: gymnasium.Env, episodes: int, seed: int) -> dict[str, float]:
@@ -55,6 +80,7 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
     parser.add_argument("--save", type=Path, default=None, help="write the trained model here (a .zip)")
     args = parser.parse_args(argv)
 
+    threads = one_thread_per_process()  # before SB3 builds the network
     from stable_baselines3 import DQN
 
     env = make_env()
@@ -65,6 +91,7 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
     before = evaluate(model, make_env(), args.episodes, seed=1000)
     model.learn(total_timesteps=args.steps)
     after = evaluate(model, make_env(), args.episodes, seed=1000)
+    print(f"torch threads: {threads}")
     for name, r in (("before", before), ("after", after)):
         print(f"{name} {args.steps} steps: return {r['return']:9.1f}  steps {r['steps']:6.1f}  goals {r['goals']:.0%}")
     if args.save:
