@@ -322,12 +322,12 @@ def load_table(path: Path, categories: tuple[str, ...] = ()) -> pd.DataFrame:
 
     path = Path(path)
     try:
-        file = pq.ParquetFile(path, page_checksum_verification=True)
-        wanted = [c for c in categories if c in file.schema_arrow.names and not
-                  pa_is_dictionary(file.schema_arrow.field(c).type)]
-        stored = file.schema_arrow
-        table = file.read() if not wanted else pq.ParquetFile(path, page_checksum_verification=True,
-                                                              read_dictionary=wanted).read()
+        stored = pq.read_schema(path) if categories else None  # the types the header's digest is of
+        wanted = [c for c in categories if c in stored.names and not pa_is_dictionary(stored.field(c).type)] \
+            if categories else []
+        table = pq.read_table(path, page_checksum_verification=True, read_dictionary=wanted or None)
+        if not wanted:
+            stored = table
     except FileNotFoundError:
         raise
     except Exception as e:  # anything failing while parsing means the file cannot be trusted

@@ -130,10 +130,13 @@ def test_truncated_files_are_refused(policy, table, keep):
 
 
 @pytest.mark.faults
-@pytest.mark.parametrize("kind", ["policy", "table"])
-def test_a_flipped_byte_is_refused_or_harmless(policy, table, kind):
-    """No single corrupted byte gives different data: the loader refuses, or the byte did not matter."""
-    path = policy if kind == "policy" else table
+@pytest.mark.parametrize("kind", ["policy", "table", "text_as_categories"])
+def test_a_flipped_byte_is_refused_or_harmless(policy, tmp_path, kind):
+    """No single corrupted byte gives different data: the loader refuses, or the byte did not matter
+    (``text_as_categories``: a text column read straight into categories, as a collection reads a job's)."""
+    path = policy if kind == "policy" else tmp_path / "episodes.parquet"
+    if kind != "policy":
+        save_table(path, TABLE, {"config": {"runs": 2}}, text=("termination",) if kind != "table" else ())
     data = path.read_bytes()
     refused = 0
     for i in range(0, len(data), 3):
@@ -141,7 +144,8 @@ def test_a_flipped_byte_is_refused_or_harmless(policy, table, kind):
         damaged[i] ^= 0x5A
         path.write_bytes(bytes(damaged))
         try:
-            loaded = load_policy(path) if kind == "policy" else load_table(path)
+            loaded = load_policy(path) if kind == "policy" else load_table(
+                path, categories=("termination",) if kind != "table" else ())
         except ResultFileError:
             refused += 1
             continue
