@@ -26,9 +26,10 @@ cores; the full windows of a pass are fitted together, each with the point-by-po
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 SPAN = 0.05        # the authors' span: 5 % of the episodes
 ITERATIONS = 5     # MATLAB's robust iterations for 'rloess'
@@ -286,10 +287,23 @@ def _rloess_row(y, span, iterations):
     return c
 
 
-@njit(cache=True, parallel=True)
-def _rloess_rows(rows, span, iterations):
-    """:func:`_rloess_row` of each row, the rows spread over the cores (each row's numbers as on its own)."""
-    out = np.empty_like(rows)
-    for r in prange(rows.shape[0]):
+@njit(cache=True, nogil=True)
+def _rloess_block(rows, out, start, stop, span, iterations):
+    """:func:`_rloess_row` of rows start..stop-1 into ``out``, without Python's lock (a thread each block)."""
+    for r in range(start, stop):
         out[r] = _rloess_row(rows[r], span, iterations)
+
+
+def _rloess_rows(rows: np.ndarray, span: int, iterations: int) -> np.ndarray:
+    """:func:`_rloess_row` of each row, blocks of rows on threads, one a core (each row's numbers as on its
+    own). Threads, not numba's parallel loops: a sweep's launching process keeps numba to one thread for
+    its jobs (``dribble.app``), and its collection still smooths on every core."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    out = np.empty_like(rows)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    bounds = np.linspace(0, len(rows), min(cores, len(rows)) + 1).astype(int)
+    with ThreadPoolExecutor(len(bounds) - 1) as pool:
+        for f in [pool.submit(_rloess_block, rows, out, a, b, span, iterations) for a, b in zip(bounds, bounds[1:])]:
+            f.result()
     return out
