@@ -15,6 +15,7 @@ Then a floor: the same world under a stripped kernel that does only what a learn
     python -m dribble.bench --case dl_original  # one case
     python -m dribble.bench --paper             # also the wall time of `dribble experiment=paper`
     python -m dribble.bench --scale             # 200 runs as one job, and as 2 shards on 2 workers
+    python -m dribble.bench --collection SWEEP_DIR --copies 10   # a sweep's collection, and at 10x its runs
 """
 from __future__ import annotations
 
@@ -184,7 +185,17 @@ def main(argv: list[str] | None = None) -> int:
                         help="only the scaling: one configuration's runs as one job and as shards on joblib workers")
     parser.add_argument("--runs", type=int, default=200, help="with --scale: the configuration's runs (200)")
     parser.add_argument("--workers", type=int, default=2, help="with --scale: shards and joblib workers (2)")
+    parser.add_argument("--collection", metavar="SWEEP_DIR",
+                        help="only the collection: wall time and peak memory of collecting this sweep "
+                             "(dribble.bench_collection)")
+    parser.add_argument("--copies", type=int, action="append", default=[],
+                        help="with --collection: also with every job copied this many times under other seeds")
+    parser.add_argument("--scratch", help="with --collection: where the copies are made (a temporary folder)")
     args = parser.parse_args(argv)
+    if args.collection:
+        from .bench_collection import main as collection
+
+        return collection(args.collection, args.copies, args.scratch)
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
     if args.scale:
         for line in bench_scale(args.runs, args.workers, []):
