@@ -1,0 +1,90 @@
+"""The collected table written a configuration at a time is the table of all the jobs' rows at once,
+and the report read from it a configuration at a time is the report of the rows in memory."""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from dribble import columns
+from dribble.replicates import pooled_order
+from dribble.report import FileRows, FrameRows, configurations, training_table, Settings, table2
+from dribble.results import load_table, save_table
+from dribble.sweep_table import as_categories, concat_categories, job_rows, job_table, write_sweep_table
+
+METHODS = {0: ("DL zeros", "zeros", "none"), 1: ("DL zeros", "zeros", "none"), 2: ("NASh optimistic", "optimistic", "nash"),
+           3: ("DL zeros", "zeros", "none")}
+POOLS = {0: 0, 1: 0, 2: 1, 3: 2}  # jobs 0 and 1 are two seeds of one configuration; job 3 another (swept alpha)
+SEEDS = {0: 0, 1: 1, 2: 0, 3: 0}
+SWEPT = {"learner.alpha": {0: 0.5, 1: 0.5, 2: 0.5, 3: 0.3}, "transfer.note": {0: None, 1: None, 2: "b", 3: None}}
+
+
+def _job(job: int, runs: int = 3, episodes: int = 30) -> pd.DataFrame:
+    rng = np.random.default_rng(job)
+    method, q_init, transfer = METHODS[job]
+    rows = []
+    for phase, k in (("train", episodes), ("test", 5)):
+        for r in range(runs):
+            for e in range(1, k + 1):
+                rows.append({"method": method, "experiment": "mine", "profile": "original", "simulator": "kinematic",
+                             "learner": "decentralized", "q_init": q_init, "transfer": transfer, "source": "best",
+                             "seed": SEEDS[job], "table2_row": "test", "trained_on": "kinematic", "run": r,
+                             "phase": phase, "noise": 0.05, "episode": e, "t_dp": float(rng.uniform(10, 90)),
+                             "pct_t_fs": float(rng.uniform(0, 60)), "reward_x": float(rng.normal()),
+                             "reward_y": float(rng.normal()), "reward_theta": float(rng.normal()),
+                             "fitness": float(rng.uniform()), "steps": int(rng.integers(10, 500)),
+                             "termination": ("goal", "ball_lost", "time_limit")[int(rng.integers(3))]})
+    return pd.DataFrame(rows, columns=list(columns.EPISODE_COLUMNS))
+
+
+@pytest.fixture
+def tables(tmp_path):
+    out = {}
+    for job in METHODS:
+        path = tmp_path / str(job) / "episodes.parquet"
+        path.parent.mkdir()
+        df = as_categories(_job(job))
+        df["termination"] = df["termination"].astype("category")
+        save_table(path, df, {"config": {}, "job": job}, text=columns.TEXT)
+        out[job] = job_table(job, path, len(df))
+    return out
+
+
+def _all_at_once(tables, path) -> pd.DataFrame:
+    """The collected table made of one frame of every job's rows (as a collection made it before), as read back."""
+    episodes = pooled_order(concat_categories([job_rows(tables[j], POOLS[j], SWEPT) for j in sorted(tables)]))
+    for c in columns.CATEGORIES:
+        episodes[c] = episodes[c].astype(str)
+    save_table(path, episodes, {"collected": True})
+    return load_table(path)
+
+
+def test_the_table_written_a_configuration_at_a_time_is_every_jobs_rows_at_once(tables, tmp_path):
+    path = tmp_path / "episodes.parquet"
+    rows = write_sweep_table(path, tables, POOLS, SWEPT)
+    written = load_table(path)
+    expected = _all_at_once(tables, tmp_path / "at_once.parquet")
+    assert rows == len(expected) == len(written)
+    pd.testing.assert_frame_equal(written, expected, check_exact=True)
+
+
+def _text(df: pd.DataFrame) -> pd.DataFrame:
+    return df.reset_index(drop=True).astype({c: str for c in df.columns if isinstance(df[c].dtype, pd.CategoricalDtype)})
+
+
+def test_a_report_read_a_configuration_at_a_time_is_the_report_of_the_rows_in_memory(tables, tmp_path):
+    path = tmp_path / "episodes.parquet"
+    write_sweep_table(path, tables, POOLS, SWEPT)
+    settings = Settings(smooth=3, smoother="moving", window=(1, 5))
+    from_file = configurations(FileRows(path, cache_bytes=1))  # every configuration read again when asked
+    in_memory = configurations(FrameRows(load_table(path)))
+    assert list(from_file) == list(in_memory) == ["DL zeros (learner.alpha=0.5)", "NASh optimistic",
+                                                  "DL zeros (learner.alpha=0.3)"]
+    for label, c in in_memory.items():
+        other = from_file[label]
+        for a, b in ((c.train, other.train), (c.test, other.test)):  # the same rows (categories held per part)
+            pd.testing.assert_frame_equal(_text(a), _text(b), check_exact=True)
+        assert c.replicates == other.replicates and c.best_run == other.best_run
+    assert from_file["DL zeros (learner.alpha=0.5)"].runs == 6  # two seeds of 3 runs pooled
+    pd.testing.assert_frame_equal(training_table(from_file, settings), training_table(in_memory, settings))
+    pd.testing.assert_frame_equal(table2(from_file, (1, 5)), table2(in_memory, (1, 5)))
