@@ -59,21 +59,28 @@ def best_run_score(train: pd.DataFrame, episodes: int, window_start: float = FIN
 REWARDS = ("reward_x", "reward_y", "reward_theta")
 
 
-def best_run_scores(train: pd.DataFrame, episodes: int, window_start: float = FINAL_WINDOW_START) -> pd.Series:
-    """:func:`best_run_score` of each run of ``train`` (column ``run``), by run ascending, bit for bit: when
-    every run has as many final-window rows, each mean is its run's rows summed along one contiguous row
-    of a runs x episodes array, as the per-run frame sums them; otherwise run by run."""
-    late = train[train["episode"] >= final_window(episodes, window_start)[0]]
-    runs = late["run"].to_numpy()
-    order = np.argsort(runs, kind="stable")  # a run's rows together, in their order
+def run_means(rows: pd.DataFrame, names) -> pd.DataFrame:
+    """Each run's mean of each column in ``names`` (index: run, ascending), bit for bit ``g[name].mean()`` of
+    its rows ``g``: when every run has as many rows, each mean is its run's rows summed along one
+    contiguous row of a runs x rows array, as the run's own column sums them; otherwise run by run."""
+    runs = rows["run"].to_numpy()
     numbers, counts = np.unique(runs, return_counts=True)
-    if len(numbers) == 0 or (counts != counts[0]).any():
-        return pd.Series({int(r): best_run_score(g, episodes, window_start) for r, g in train.groupby("run", sort=True)},
-                         dtype=float).sort_index()
-    m = int(counts[0])
-    x, y, theta = (np.ascontiguousarray(late[c].to_numpy(dtype=float)[order].reshape(len(numbers), m)).sum(axis=1) / m
-                   for c in REWARDS)
-    return pd.Series(x + y + theta, index=numbers.astype(int), dtype=float)
+    if len(numbers) and (counts == counts[0]).all():
+        order = np.argsort(runs, kind="stable")  # a run's rows together, in their order
+        m = int(counts[0])
+        return pd.DataFrame({c: np.ascontiguousarray(rows[c].to_numpy(dtype=float)[order].reshape(len(numbers), m))
+                             .sum(axis=1) / m for c in names}, index=pd.Index(numbers.astype(int), name="run"))
+    return pd.DataFrame({c: {int(r): g[c].mean() for r, g in rows.groupby("run", sort=True)} for c in names},
+                        columns=list(names), dtype=float).rename_axis("run")
+
+
+def best_run_scores(train: pd.DataFrame, episodes: int, window_start: float = FINAL_WINDOW_START) -> pd.Series:
+    """:func:`best_run_score` of each run of ``train`` (column ``run``), by run ascending, bit for bit
+    (:func:`run_means` of the three rewards over the final window, summed as the frame sums them)."""
+    late = train[train["episode"] >= final_window(episodes, window_start)[0]]
+    means = run_means(late, REWARDS)
+    score = (means["reward_x"] + means["reward_y"] + means["reward_theta"]).to_numpy()
+    return pd.Series(score, index=means.index.rename(None), dtype=float)
 
 
 def group_best(scores: np.ndarray, groups: np.ndarray) -> np.ndarray:

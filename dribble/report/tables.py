@@ -11,7 +11,7 @@ import math
 from .. import reference
 from .. import stats as st
 from .. import thresholds as th
-from ..measures import group_best
+from ..measures import group_best, run_means
 from .configuration import Configuration
 from .fitness import Fitness, fitness
 from .settings import Settings
@@ -231,8 +231,7 @@ def run_values(c: Configuration, window: tuple[int, int], per_row: bool = True) 
     kind (its test window, or its final training window for a ``learning`` row); NaN for a run that was
     not tested (``evaluate.runs=best``). A configuration that trains nothing: its tested run, no score."""
     rows = _row_episodes(c, window, per_row)
-    means = pd.DataFrame({m: {int(r): g[m].mean() for r, g in rows.groupby("run", sort=True)} for m in MEASURES},
-                         columns=list(MEASURES), dtype=float)  # each run's mean, as a Table 2 row computes it
+    means = run_means(rows, MEASURES).rename_axis(None)  # each run's mean, as a Table 2 row computes it
     if len(c.scores):
         return means.reindex(c.scores.index).assign(score=c.scores)
     return means.sort_index().assign(score=float("nan"))
