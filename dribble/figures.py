@@ -216,7 +216,7 @@ def curves(
                 note = (notes or {}).get(panel)
                 ax.set_title(panel + (f"\n{note}" if note else ""), fontsize=11)
         axes[0][j].legend(loc="best", fontsize=8, framealpha=0.85)
-    fig.suptitle(fit(f"{title}\n{caption([t for _, sr in panels for t in sr.values()], look)}", fig, 12),
+    fig.suptitle(fit(f"{title}\n{caption((t for _, sr in panels for t in sr.values()), look)}", fig, 12),
                  fontsize=12)
     note_t_dp(fig, columns)
     return save(fig, path, pdf=True)

@@ -103,10 +103,12 @@ def pooled_order(episodes: pd.DataFrame, always: bool = False) -> pd.DataFrame:
     return episodes.iloc[order].reset_index(drop=True)
 
 
-def number_replicates(train: pd.DataFrame, test: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame, list]:
+def number_replicates(train: pd.DataFrame, test: pd.DataFrame, inplace: bool = False
+                      ) -> tuple[pd.DataFrame, pd.DataFrame, list]:
     """A configuration's rows with ``run`` numbering its replicates, and the (seed, run) of each. With one
     seed a replicate is its run (the rows are returned as they are); with several, replicates are
-    numbered 0.. over the (seed, run) pairs in order, so every per-run measure pools the seeds' runs."""
+    numbered 0.. over the (seed, run) pairs in order, so every per-run measure pools the seeds' runs
+    (``inplace``: in the frames given, which the caller owns, rather than in copies)."""
     both = pd.concat([train[["seed", "run"]], test[["seed", "run"]]], ignore_index=True)
     pairs = sorted({(int(s), int(r)) for s, r in both.drop_duplicates().itertuples(index=False)})
     if len({s for s, _ in pairs}) <= 1:
@@ -114,7 +116,10 @@ def number_replicates(train: pd.DataFrame, test: pd.DataFrame) -> tuple[pd.DataF
 
     def renumbered(df: pd.DataFrame) -> pd.DataFrame:
         index = pd.MultiIndex.from_tuples(pairs, names=["seed", "run"])
-        number = index.get_indexer(pd.MultiIndex.from_frame(df[["seed", "run"]].astype("int64")))
-        return df.assign(run=number.astype("int64"))
+        number = index.get_indexer(pd.MultiIndex.from_frame(df[["seed", "run"]].astype("int64"))).astype("int64")
+        if inplace:
+            df["run"] = number
+            return df
+        return df.assign(run=number)
 
     return renumbered(train), renumbered(test), pairs

@@ -151,18 +151,19 @@ def ratio(numerator: int | None, denominator: int | None) -> float:
     return numerator / denominator
 
 
-def curves_identical(trains: list[pd.DataFrame],
-                     columns=("t_dp", "pct_t_fs", "reward_x", "reward_y", "reward_theta")) -> bool:
-    """True when every configuration produced exactly the same per-run numbers."""
-    if len(trains) < 2:
-        return False
+def curves_identical(trains, columns=("t_dp", "pct_t_fs", "reward_x", "reward_y", "reward_theta")) -> bool:
+    """True when every configuration (at least two) produced exactly the same per-run numbers. ``trains``
+    may be a generator: one configuration's rows are looked at at a time."""
     key = ["run", "episode"]
-    ref = trains[0].sort_values(key)[list(columns)].to_numpy()
-    for other in trains[1:]:
-        o = other.sort_values(key)[list(columns)].to_numpy()
-        if o.shape != ref.shape or not np.array_equal(o, ref):
+    ref, seen = None, 0
+    for train in trains:
+        values = train.sort_values(key)[list(columns)].to_numpy()
+        if ref is None:
+            ref = values
+        elif values.shape != ref.shape or not np.array_equal(values, ref):
             return False
-    return True
+        seen += 1
+    return seen >= 2
 
 
 # -- per run: the run-level values the statistics rest on -----------------------------------------

@@ -184,6 +184,6 @@ def identical_families(configs: dict[str, Configuration]) -> list[str]:
     out = []
     for family in FAMILY_ORDER:
         found = [c for c in learned(configs, family) if c.q_init in Q_ORDER]
-        if len(found) > 1 and th.curves_identical([c.train for c in found]):
+        if len(found) > 1 and th.curves_identical(c.train for c in found):
             out.append(family)
     return out

@@ -2,6 +2,7 @@
 shows, and one learning curve of the configurations none of them shows."""
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import pandas as pd
@@ -26,6 +27,23 @@ def _colors(found: list[Configuration], key: str, palette: dict[str, str]) -> di
     return {c.label: palette[k] for c, k in zip(found, keys) if k in palette}
 
 
+class Trains(Mapping):
+    """{series label: training rows} of configurations, each read when a figure draws it (a configuration's
+    rows at a time: :mod:`.rows`)."""
+
+    def __init__(self, configs: dict[str, Configuration]):
+        self._configs = configs
+
+    def __getitem__(self, label: str) -> pd.DataFrame:
+        return self._configs[label].train
+
+    def __iter__(self):
+        return iter(self._configs)
+
+    def __len__(self) -> int:
+        return len(self._configs)
+
+
 def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Settings,
                  fit: Fitness | None = None) -> tuple[list[Path], set]:
     """The paper's figures the sweep supports; returns them and the labels of the configurations drawn.
@@ -39,8 +57,8 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
     dl = learned(configs, "DL")
     if dl:
         name = "Decentralized learners (DL)"
-        note = identical if th.curves_identical([c.train for c in dl]) else None
-        out.append(figures.curves([(name, {c.label: c.train for c in dl})], ["t_dp", "pct_t_fs"],
+        note = identical if th.curves_identical(c.train for c in dl) else None
+        out.append(figures.curves([(name, Trains({c.label: c for c in dl}))], ["t_dp", "pct_t_fs"],
                                   out_dir / "fig2_dl.png", f"{ran}Figure 2: learning evolution of the decentralized learners",
                                   look, _colors(dl, "q_init", Q_COLORS), notes={name: note}))
         drawn |= {c.label for c in dl}
@@ -50,9 +68,9 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
         found = learned(configs, family)
         if found:
             shown.append(family)
-            panels.append((name, {c.label: c.train for c in found}))
+            panels.append((name, Trains({c.label: c for c in found})))
             colors.update(_colors(found, "q_init", Q_COLORS))
-            if th.curves_identical([c.train for c in found]):
+            if th.curves_identical(c.train for c in found):
                 notes[name] = identical
             drawn |= {c.label for c in found}
     if panels:
@@ -72,7 +90,7 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
             group.sort(key=lambda c: SOURCE_ORDER.index(c.source) if c.source in SOURCE_ORDER else 9)
             unique = len(set(sources)) == len(sources)
             names = {c.label: f"{c.source} source" if unique else c.label for c in group}
-            panels.append((f"{family} {q}", {names[c.label]: c.train for c in group}))
+            panels.append((f"{family} {q}", Trains({names[c.label]: c for c in group})))
             shown.append(family)
             if unique:
                 colors.update({names[c.label]: SOURCE_COLORS[c.source] for c in group if c.source in SOURCE_COLORS})
@@ -88,7 +106,7 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
         hlines = {"fitness": [(t, f"threshold F = {t:g}")]}
         f = {"curves": {c.label: fit.mean[c.label] for c in picks},
              "crossings": {c.label: fit.crossing(c.label, t, settings.crossing) for c in picks}, "threshold": t}
-        out.append(figures.grid({c.label: c.train for c in picks}, ["reward_x", "reward_y", "reward_theta", "fitness"],
+        out.append(figures.grid(Trains({c.label: c for c in picks}), ["reward_x", "reward_y", "reward_theta", "fitness"],
                                 out_dir / "fig5_best.png",
                                 f"{ran}Figure 5: the best setting of each method (mean reward per agent; global fitness F "
                                 f"of the smoothed mean curves, t_max = {fit.t_max:.1f} s, each method's first episode "

@@ -19,6 +19,9 @@ from .. import columns
 from ..replicates import number_replicates
 
 CACHE_BYTES = 512 * 2**20  # the configurations' rows a FileRows keeps in memory (all of a 100-run paper sweep)
+# what the report reads of training rows (their identity is the configuration's first row): the job, the
+# configuration, noise and steps are left out, a quarter of the bytes of 3 million rows
+NOT_IN_TRAINING_ROWS = ("job", "configuration", "noise", "steps")
 Part = tuple[pd.DataFrame, pd.DataFrame, list]  # training rows, test rows, the (seed, run) of each replicate
 
 
@@ -44,7 +47,9 @@ class FrameRows:
 
     def part(self, key) -> Part:
         if key not in self._numbered:
-            self._numbered[key] = number_replicates(self._parts.get((key, "train"), self._empty),
+            train = self._parts.get((key, "train"), self._empty)
+            self._numbered[key] = number_replicates(train.drop(columns=[c for c in NOT_IN_TRAINING_ROWS
+                                                                        if c in train.columns]),
                                                     self._parts.get((key, "test"), self._empty))
         return self._numbered[key]
 
@@ -74,12 +79,15 @@ class FileRows:
         self._cache_bytes = cache_bytes
 
     def _groups_by_configuration(self, index: int) -> dict[int, list[int]]:
-        """The row groups of each configuration, from their statistics (or their column, without any)."""
+        """The row groups of each configuration, from their statistics (or their column, without any); the
+        row groups of one configuration alone are :attr:`_own`."""
         out: dict[int, list[int]] = {}
+        self._own: set[int] = set()
         for g in range(self._file.metadata.num_row_groups):
             stats = self._file.metadata.row_group(g).column(index).statistics
             if stats is not None and stats.has_min_max and stats.min == stats.max:
                 values = [int(stats.min)]
+                self._own.add(g)
             else:
                 values = sorted(set(self._file.read_row_group(g, columns=["configuration"])
                                     .column(0).to_pylist()))
@@ -97,16 +105,27 @@ class FileRows:
         table = self._file.read_row_group(groups[0]).to_pandas()
         return table[table["configuration"] == key].head(1)
 
+    def _read(self, key, phase: str, names: list[str]) -> pd.DataFrame:
+        """One configuration's rows of one phase: its row groups, the rows of other phases (and, in a row
+        group that is not its alone, of other configurations) left out in arrow, each column handed to
+        pandas as it is converted (the arrow copy freed as it goes)."""
+        import pyarrow.compute as pc
+
+        groups = self._groups.get(key, [])
+        table = self._file.read_row_groups(groups, columns=list(dict.fromkeys([*names, "phase", "configuration"])))
+        mask = pc.equal(pc.cast(table.column("phase"), "string"), phase)
+        if not all(g in self._own for g in groups):
+            mask = pc.and_(mask, pc.equal(table.column("configuration"), key))
+        table = table.filter(mask).select(names)
+        return table.to_pandas(split_blocks=True, self_destruct=True)
+
     def part(self, key) -> Part:
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key][0]
-        rows = self._file.read_row_groups(self._groups.get(key, []), columns=self._columns).to_pandas()
-        rows = rows[rows["configuration"] == key] if len(self._groups.get(key, [])) else rows
-        train = rows[rows["phase"].astype(str) == "train"]
-        test = rows[rows["phase"].astype(str) == "test"]
-        del rows
-        part = number_replicates(train, test)
+        train, test = (self._read(key, phase, [c for c in self._columns if phase == "test" or
+                                               c not in NOT_IN_TRAINING_ROWS]) for phase in ("train", "test"))
+        part = number_replicates(train, test, inplace=True)
         size = sum(int(df.memory_usage(index=True, deep=False).sum()) for df in part[:2])
         self._cache[key] = (part, size)
         while len(self._cache) > 1 and sum(s for _, s in self._cache.values()) > self._cache_bytes:
