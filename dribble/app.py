@@ -112,6 +112,7 @@ def _release_memory() -> None:
 def _locked_task(cfg: DictConfig, job_dir: Path, job_num, multirun: bool, overrides) -> dict:
     from .job import Job
     from .job_folder import check_complete
+    from .objective import returned as _returned
     from .results import write_json
 
     try:
@@ -139,15 +140,6 @@ def _locked_task(cfg: DictConfig, job_dir: Path, job_num, multirun: bool, overri
             print(f"dribble: error: {message}", file=sys.stderr)
             sys.exit(1)
         return _returned(cfg, {"status": "failed", "error": message, "objective": math.inf})
-
-
-def _returned(cfg: DictConfig, record: dict):
-    """What the sweeper gets: the job's record, or with ``objective.name`` set its score (Optuna's
-    sweeper minimizes a float; a failed job scores +inf)."""
-    if (cfg.get("objective") or {}).get("name") is None:
-        return record
-    value = record.get("objective")
-    return math.inf if value is None else float(value)
 
 
 def sweep_jobs(config: DictConfig) -> list[list[str]] | None:
@@ -276,24 +268,15 @@ def _terminate(signum, frame) -> None:
     raise Terminated(signum)
 
 
-def _children() -> list[int]:
-    """PIDs of this process's children (launcher workers; Linux: /proc)."""
-    try:
-        found = set()
-        for task_dir in Path(f"/proc/{os.getpid()}/task").iterdir():
-            found |= {int(p) for p in (task_dir / "children").read_text().split()}
-        return sorted(found)
-    except OSError:
-        return []
-
-
 def _stop_workers(grace: float = 5.0) -> None:
     """Stop every worker process this one started (joblib's loky workers, submitit_local's jobs), so
     none goes on writing into the sweep folder after the command has ended: SIGTERM, then SIGKILL."""
     import signal
     import time
 
-    pids = _children()
+    from .watchdog import children
+
+    pids = children()
     for pid in pids:
         try:
             os.kill(pid, signal.SIGTERM)

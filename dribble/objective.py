@@ -2,6 +2,8 @@
 computed from the job's table."""
 from __future__ import annotations
 
+import math
+
 import pandas as pd
 from omegaconf import DictConfig
 
@@ -9,6 +11,15 @@ from .config import ConfigError
 from .measures import final_window
 
 OBJECTIVES = ("table2_row", "fitness")  # objective.name: what a job returns to a sweeper
+
+
+def returned(cfg: DictConfig, record: dict):
+    """What the sweeper gets of a job: its record, or with ``objective.name`` set its score (Optuna's
+    sweeper minimizes a float; a failed job scores +inf)."""
+    if (cfg.get("objective") or {}).get("name") is None:
+        return record
+    value = record.get("objective")
+    return math.inf if value is None else float(value)
 
 
 def check_objective(cfg: DictConfig, plugins) -> None:

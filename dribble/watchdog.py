@@ -41,6 +41,17 @@ def alive(pid: int) -> bool:
         return True  # no /proc: os.kill said it exists
 
 
+def children() -> list[int]:
+    """PIDs of this process's children (a launcher's workers; Linux: /proc)."""
+    try:
+        found = set()
+        for task_dir in Path(f"/proc/{os.getpid()}/task").iterdir():
+            found |= {int(p) for p in (task_dir / "children").read_text().split()}
+        return sorted(found)
+    except OSError:
+        return []
+
+
 def watch_launcher(interval: float = 0.5) -> bool:
     """In a worker of a launcher on this machine: exit when the launcher is gone. Whether it watches."""
     global _watching
