@@ -306,3 +306,84 @@ def test_workers_stop_when_their_launcher_is_killed_and_the_rerun_resumes(tmp_pa
                          stdin=subprocess.DEVNULL)
     assert out.returncode == 0, out.stdout + out.stderr
     assert pd.read_csv(sweep_dir / "jobs.csv")["status"].tolist() == ["ok", "ok"]
+
+
+# A sweep of three jobs on two joblib workers, slow enough (the step-by-step engine) to kill a worker mid-job.
+WORKER_SWEEP = ["q_init=zeros,optimistic,pessimistic", "learner.episodes=40", "runs=2", "store=null",
+                *LAUNCHERS["joblib"]]
+
+
+def describes_the_same_jobs(sweep_dir: Path, ok: list[int]) -> None:
+    """Every file of the sweep folder tells of the same jobs: the collection's manifest, jobs.csv, the
+    table, each job folder's record; a failed job's folder holds no result of its killed attempt."""
+    import json
+
+    from dribble.collect import MANIFEST
+    from dribble.results import file_digest
+
+    manifest = json.loads((sweep_dir / MANIFEST).read_text())
+    jobs = pd.read_csv(sweep_dir / "jobs.csv")
+    assert manifest["status"] == "complete" and manifest["ok"] == ok and manifest["jobs"] == jobs["job"].tolist()
+    assert all(file_digest(sweep_dir / n) == d for n, d in manifest["files"].items())
+    assert jobs.loc[jobs["status"] == "ok", "job"].tolist() == ok
+    assert sorted(load_table(sweep_dir / "episodes.parquet")["job"].unique()) == ok
+    for job, status in zip(jobs["job"], jobs["status"]):
+        folder = sweep_dir / str(job)
+        assert read_json(folder / "job.json")["status"] == status
+        if status != "ok":
+            assert sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()
+                          and ".hydra" not in p.parts and p.name not in (".dribble.lock", "app.log")) == ["job.json"]
+
+
+@pytest.mark.faults
+@pytest.mark.slow
+@pytest.mark.parametrize("name", [launcher("joblib")])
+def test_a_killed_worker_fails_its_job_alone_and_the_rerun_completes_it(tmp_path, name):
+    """kill -9 of the worker running job 0 (as the OOM killer would): job 0 is recorded failed, jobs 1 and 2
+    (killed with it by loky, or not started) run again, the sweep is collected and exits 1; the same command
+    again redoes job 0 alone, and the tables equal an uninterrupted sweep's."""
+    sweep_dir = tmp_path / "sweep"
+    args = WORKER_SWEEP + ["engine=reference"]
+    with open(tmp_path / "out.txt", "w") as log:
+        proc = subprocess.Popen(sweep_command(sweep_dir, args), cwd=tmp_path, stdin=subprocess.DEVNULL, stdout=log,
+                                stderr=subprocess.STDOUT, start_new_session=True)
+        try:
+            job = sweep_dir / "0"
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline and proc.poll() is None:  # job 0 in the middle of its runs
+                if (job / "policies" / "run_0.npz").exists() and not (job / "job.json").exists():
+                    break
+                time.sleep(0.02)
+            assert proc.poll() is None and not (job / "job.json").exists(), "job 0 ended before it could be killed"
+            worker = int((job / ".dribble.lock").read_text())  # the job folder's lock names the worker holding it
+            assert worker != proc.pid
+            os.kill(worker, signal.SIGKILL)
+            proc.wait(timeout=120)
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+    out = (tmp_path / "out.txt").read_text()
+    assert proc.returncode == 1, out
+    error = "worker killed by signal 9 (SIGKILL: out of memory, or killed from outside)"
+    assert f"dribble: failed jobs:\n  0: failed: {error}" in out
+    jobs = pd.read_csv(sweep_dir / "jobs.csv")
+    assert jobs["status"].tolist() == ["failed", "ok", "ok"] and jobs.loc[0, "error"] == error
+    describes_the_same_jobs(sweep_dir, ok=[1, 2])
+
+    uninterrupted = tmp_path / "uninterrupted" / "sweep"
+    uninterrupted.parent.mkdir()
+    # the same jobs under the basic launcher (the launcher and the engine change how a job runs, never its numbers)
+    run_sweep(uninterrupted, WORKER_SWEEP[:4])
+    for job in ("1", "2"):
+        pd.testing.assert_frame_equal(load_table(sweep_dir / job / "episodes.parquet"),
+                                      load_table(uninterrupted / job / "episodes.parquet"))
+
+    rerun = subprocess.run(sweep_command(sweep_dir, WORKER_SWEEP), cwd=tmp_path, capture_output=True, text=True,
+                           timeout=120, stdin=subprocess.DEVNULL)  # at once: no lock of a dead worker stops it
+    assert rerun.returncode == 0, rerun.stdout + rerun.stderr
+    for job in (1, 2):
+        assert f"job {job}: skipped (complete)" in rerun.stdout + rerun.stderr
+    pd.testing.assert_frame_equal(load_table(sweep_dir / "episodes.parquet"),
+                                  load_table(uninterrupted / "episodes.parquet"))
+    describes_the_same_jobs(sweep_dir, ok=[0, 1, 2])
