@@ -137,6 +137,16 @@ def _job(launcher, idx: int, overrides: Sequence[str]):
     return sweep_config, task_cfg, job_dir.absolute()
 
 
+def _job_dir(launcher, idx: int, overrides: Sequence[str]) -> Path:
+    """Job ``idx``'s folder: ``hydra.sweep.dir/idx`` with Hydra's default subdir, else as the worker makes it."""
+    from omegaconf import OmegaConf
+
+    sweep = launcher.config.hydra.sweep
+    if OmegaConf.to_container(sweep, resolve=False).get("subdir") == "${hydra.job.num}":
+        return Path(str(sweep.dir), str(idx)).absolute()
+    return _job(launcher, idx, overrides)[2]
+
+
 def _worker(job_dir: Path, since: float) -> tuple[int, int] | None:
     """(PID, when) of the worker that started the job in ``job_dir`` since ``since`` (its lock file
     names it), or None if no worker started it."""
@@ -206,6 +216,7 @@ def launch(launcher, job_overrides: Sequence[Sequence[str]], initial_job_idx: in
     singleton_state = Singleton.get_state()
     pending = {initial_job_idx + i: list(o) for i, o in enumerate(job_overrides)}
     returns: dict[int, Any] = {}
+    blind = 0  # worker deaths in a row that named no job
     while pending:
         since, finished = time.time(), len(returns)
         calls = [delayed(_run)(idx, overrides, launcher.hydra_context, launcher.config, launcher.task_function,
@@ -216,16 +227,17 @@ def launch(launcher, job_overrides: Sequence[Sequence[str]], initial_job_idx: in
                     returns[idx] = ret
                     del pending[idx]
         except TerminatedWorkerError as e:
-            started = {idx: w for idx in pending if (w := _worker(_job(launcher, idx, pending[idx])[2], since))}
+            started = {idx: w for idx in pending if (w := _worker(_job_dir(launcher, idx, pending[idx]), since))}
             dead = {pid: n for n, pid in reversed(list(enumerate(deaths.order)))}  # each PID's first death
             killed = [idx for idx, (pid, _) in started.items() if pid in dead]
             if killed:  # the job of the worker that died first (its latest, if it ran several)
+                blind = 0
                 first = min(dead[started[idx][0]] for idx in killed)
                 culprits = [max((i for i in killed if dead[started[i][0]] == first), key=lambda i: started[i][1])]
-            elif len(returns) == finished:  # no job is known to have died, and none finished: no retry would
-                culprits = list(started) or list(pending)
-            else:
-                culprits = []
+            else:  # the worker died before it locked a job (or pidfds are missing): run the jobs again, but
+                # after a second such death in a row with no job finished between, fail those that had started
+                blind = blind + 1 if len(returns) == finished else 1
+                culprits = (list(started) or list(pending)) if blind > 1 else []
             message = death_message(e)
             _wait_gone({pid for pid, _ in started.values()})
             for idx in culprits:

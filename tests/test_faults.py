@@ -387,3 +387,45 @@ def test_a_killed_worker_fails_its_job_alone_and_the_rerun_completes_it(tmp_path
     pd.testing.assert_frame_equal(load_table(sweep_dir / "episodes.parquet"),
                                   load_table(uninterrupted / "episodes.parquet"))
     describes_the_same_jobs(sweep_dir, ok=[0, 1, 2])
+
+
+@pytest.mark.faults
+def test_worker_deaths_are_seen_in_the_order_they_happen():
+    """The launching process knows which worker died first, though loky kills the others a moment later."""
+    from dribble.joblib_launch import Deaths
+
+    if not hasattr(os, "pidfd_open"):
+        pytest.skip("no pidfds on this system")
+    first, second = (subprocess.Popen(["sleep", "30"]) for _ in range(2))
+    try:
+        with Deaths(interval=0.01) as deaths:
+            time.sleep(0.2)  # both seen
+            first.kill()
+            first.wait()
+            second.kill()  # at once, as loky kills the other workers
+            second.wait()
+            deadline = time.monotonic() + 5
+            while len(deaths.order) < 2 and time.monotonic() < deadline:
+                time.sleep(0.01)
+        assert deaths.order == [first.pid, second.pid]
+    finally:
+        for p in (first, second):
+            p.kill()
+            p.wait()
+
+
+def test_a_workers_death_is_one_line_from_lokys_exit_codes():
+    pytest.importorskip("joblib")
+    from joblib.externals.loky.process_executor import TerminatedWorkerError
+
+    from dribble.joblib_launch import death_message
+
+    def loky(codes: str) -> TerminatedWorkerError:
+        return TerminatedWorkerError(f"A worker process managed by the executor was unexpectedly terminated.\n"
+                                     f"The exit codes of the workers are {codes}\nDetailed tracebacks ...")
+
+    assert death_message(loky("{SIGKILL(-9)}")) == ("worker killed by signal 9 (SIGKILL: out of memory, or killed "
+                                                     "from outside)")
+    assert death_message(loky("{SIGSEGV(-11)}")).startswith("worker killed by signal 11 (SIGSEGV")
+    assert death_message(loky("{EXIT(3)}")) == "worker exited with status 3 in the middle of the job"
+    assert death_message(loky("{}")) == "its worker died (loky's TerminatedWorkerError)"
