@@ -310,7 +310,7 @@ def run_dribble(method: Method, orig: dict, episodes: int, overrides: tuple[str,
     plugins = build(cfg)
     sim, learner = plugins.simulator, plugins.learner
     eps = original_schedule(schedule)[:episodes]
-    world_blocks, agent_blocks = build_blocks(orig, method, eps)
+    world_blocks, agent_blocks = build_blocks(orig, method, original_schedule(schedule))
     wrng, arng = ScriptedStream(world_blocks, "world"), ScriptedStream(agent_blocks, "agents")
     sim.np_random = wrng
     learner.begin_run(arng)
@@ -350,13 +350,27 @@ def wrap(a):
     return (np.asarray(a) + 180.0) % 360.0 - 180.0
 
 
-def compare(orig: dict, mine: np.ndarray, stats: np.ndarray, tables: dict, tol: float = 1e-6) -> dict:
-    """Per step, per episode and Q tables; the first step where state, actions or rewards differ."""
+def state_index(obs) -> int:
+    """The original's one-hot state (DiscretizeStateDLF), 1-based, of an observed (rho, gamma, phi)."""
+    lo, hi, step, div = (0.0, -30.0, -30.0), (600.0, 30.0, 30.0), (50.0, 10.0, 10.0), (49, 7, 1)
+    return 1 + sum(int(math.floor((min(max(x, l), h) - l) / s + 0.5)) * d for x, l, h, s, d in zip(obs, lo, hi, step, div))
+
+
+def compare(orig: dict, mine: np.ndarray, stats: np.ndarray, tables: dict, tol: float = 1e-2,
+            state_tol: float = math.inf, drift_tol: float = 1e-6) -> dict:
+    """Per step, per episode and Q tables; the first step where the state seen (its cell), the actions,
+    the rewards (beyond ``tol``) or the continuous state (beyond ``state_tol``) differ. The continuous
+    state differs by rounding from the first step (mov.c and dribble write the geometry differently;
+    acos near 0 turns 1e-16 into 1e-8 rad; a push amplifies a difference of the ball's position relative
+    to the robot), so ``max_state_diff`` reports it, and ``drift`` the first step where it passes
+    ``drift_tol``. By default a divergence is discrete: a different state cell, action, episode length,
+    or a reward off by more than ``tol`` (a threshold crossed)."""
     snap = orig["snap"]
     snap = snap[snap[:, S_STEP] > 0]  # the steps (not the episode starts)
     n = min(len(snap), len(mine))
     first = None
     max_state = 0.0
+    drift = None
     for k in range(n):
         o, m = snap[k], mine[k]
         if (o[S_EP], o[S_STEP]) != (m[0], m[1]):
@@ -372,13 +386,17 @@ def compare(orig: dict, mine: np.ndarray, stats: np.ndarray, tables: dict, tol: 
         d_b = max(np.abs(o[S_B:S_B + 3] - m[20:23]).max(), abs(wrap(o[S_BD] - m[23])))
         worst = max(d_obs, d_true, d_v, d_p, d_b)
         max_state = max(max_state, worst)
+        if drift is None and worst > drift_tol:
+            drift = {"row": k, "episode": int(o[S_EP]), "step": int(o[S_STEP]), "diff": float(worst)}
         why = []
         if acts_o != acts_m:
             why.append(f"actions {acts_o} vs {acts_m}")
         if d_r > tol:
             why.append(f"rewards {o[S_R:S_R + 3].tolist()} vs {m[5:8].tolist()}")
-        if worst > tol:
+        if worst > state_tol:
             why.append(f"state differs by {worst:.3g}")
+        if int(o[S_S]) != state_index(m[8:11]):
+            why.append(f"state cell {int(o[S_S])} vs {state_index(m[8:11])}")
         if why:
             first = {"row": k, "episode": int(o[S_EP]), "step": int(o[S_STEP]), "what": "; ".join(why),
                      "original": o.tolist(), "dribble": m.tolist()}
@@ -393,7 +411,7 @@ def compare(orig: dict, mine: np.ndarray, stats: np.ndarray, tables: dict, tol: 
         if e in tables:
             dq[e] = float(np.abs(orig["Q"][:, :, :, j] - tables[e]).max())
     return {"steps_original": int(len(snap)), "steps_dribble": int(len(mine)), "steps_compared": int(first["row"] if first else n),
-            "first_divergence": first, "max_state_diff": max_state, "episodes_compared": int(ne),
+            "first_divergence": first, "drift": drift, "max_state_diff": max_state, "episodes_compared": int(ne),
             "episode_steps_equal": ep_steps, "episode_faults_equal": ep_faults, "max_episode_reward_diff": d_rew,
             "max_dQ": dq}
 
