@@ -18,7 +18,7 @@ import pandas as pd
 from .. import columns
 from ..replicates import number_replicates
 
-CACHE_BYTES = 512 * 2**20  # the configurations' rows a FileRows keeps in memory (all of a 100-run paper sweep)
+CACHE_BYTES = 384 * 2**20  # the configurations' rows a FileRows keeps in memory (all of a 100-run paper sweep)
 # what the report reads of training rows (their identity is the configuration's first row): the job, the
 # configuration, noise and steps are left out, a quarter of the bytes of 3 million rows
 NOT_IN_TRAINING_ROWS = ("job", "configuration", "noise", "steps")
@@ -109,6 +109,7 @@ class FileRows:
         """One configuration's rows of one phase: its row groups, the rows of other phases (and, in a row
         group that is not its alone, of other configurations) left out in arrow, each column handed to
         pandas as it is converted (the arrow copy freed as it goes)."""
+        import pyarrow as pa
         import pyarrow.compute as pc
 
         groups = self._groups.get(key, [])
@@ -117,7 +118,10 @@ class FileRows:
         if not all(g in self._own for g in groups):
             mask = pc.and_(mask, pc.equal(table.column("configuration"), key))
         table = table.filter(mask).select(names)
-        return table.to_pandas(split_blocks=True, self_destruct=True)
+        rows = table.to_pandas(split_blocks=True, self_destruct=True)
+        del table
+        pa.default_memory_pool().release_unused()  # arrow's allocator keeps what it freed otherwise
+        return rows
 
     def part(self, key) -> Part:
         if key in self._cache:
