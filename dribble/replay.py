@@ -1,7 +1,7 @@
 """``dribble-replay POLICY.npz``: one greedy episode of a stored policy, drawn and animated.
 
-    dribble-replay outputs/.../policies/run_0.npz                 # PNG + GIF beside the policy
-    dribble-replay run_0.npz --seed 3 --noise 0.15 --out replays/  # another episode, the test noise
+    dribble-replay outputs/.../policies/run_0.npz                 # PNG + GIF in the job's replays/
+    dribble-replay run_0.npz --seed 3 --noise 0.15 -o replays/     # another episode, the test noise
     python -m dribble.replay run_0.npz --frames 60 --no-animation
 
 The policy file holds the learned arrays and, in its metadata, the five plugin configs of the job
@@ -11,8 +11,10 @@ an installed external plugin replays too), the tables loaded, and one episode ru
 world and agent streams come from ``SeedSequence(seed)``: the same seed replays the same episode.
 
 Writes ``STEM.png`` (the path of robot and ball toward the target, with the termination reason in
-the title, and the observation and requested speeds over time) and ``STEM.gif`` (matplotlib's
-PillowWriter; also ``STEM.mp4`` when ffmpeg is installed); titles name the run as its file and the
+the title, and the observation and requested speeds over time) and ``STEM.gif`` (its frames drawn as
+the adapters' ``rgb_array`` frames are, only what moves redrawn, and written by Pillow; also
+``STEM.mp4`` when ffmpeg is installed), into the job's ``replays/`` folder for a job's policy
+(``-o`` to choose); distances in metres throughout; titles name the run as its file and the
 tables do (``run_0.npz`` is run 0). A replay already in the folder under the same name is never
 replaced: the command refuses, naming the files, unless given ``--force`` (or another ``--out`` or
 ``--name``). The simulator must keep its world state in ``simulator.world`` and say where the robot
@@ -229,7 +231,8 @@ def plot_trajectory(traj: Trajectory, path: Path, label: str = "") -> Path:
     tick = traj.dt / traj.report_speedup  # reported seconds per step, so the time axis ends at t_DP
     t = np.arange(traj.steps + 1) * tick
     panels = [
-        ("observed rho (mm)", "distance to the ball", [(traj.obs[:, 0], "rho", "k")], [traj.thresholds[0]]),
+        ("observed rho (m)", "distance to the ball", [(traj.obs[:, 0] / 1000.0, "rho", "k")],
+         [traj.thresholds[0] / 1000.0]),
         ("observed angle (deg)", "ball and target angles", [(traj.obs[:, 1], "gamma", "#6a1b9a"),
                                                             (traj.obs[:, 2], "phi", "#00838f")],
          [-traj.thresholds[1], traj.thresholds[1]]),
@@ -247,12 +250,15 @@ def plot_trajectory(traj: Trajectory, path: Path, label: str = "") -> Path:
         a.set_ylabel(ylabel)
         a.legend(handles=handles + [thr, shade], fontsize=8, loc="upper right", framealpha=0.9)
     a = fig.add_subplot(grid[1, 2])
-    for i, (name, color) in enumerate((("vx (mm/s)", "#1565c0"), ("vy (mm/s)", "#ef6c00"), ("vtheta (deg/s)", "#2e7d32"))):
-        _series(a, t[:-1], traj.speeds[:, i], window, color, name, step=True)
+    turn = a.twinx()  # vx, vy in m/s (metres throughout) on the left, vtheta in deg/s on the right
+    handles = [_series(a, t[:-1], traj.speeds[:, i] / 1000.0, window, color, name, step=True)
+               for i, (name, color) in enumerate((("vx (m/s)", "#1565c0"), ("vy (m/s)", "#ef6c00")))]
+    handles.append(_series(turn, t[:-1], traj.speeds[:, 2], window, "#2e7d32", "vtheta (deg/s)", step=True))
     a.set_title("requested speeds" + (f" ({window}-step moving average)" if window > 1 else ""), fontsize=10)
     a.set_xlabel("time (s, t_DP scale)")
-    a.set_ylabel("speed")
-    a.legend(fontsize=8, loc="upper right", framealpha=0.9)
+    a.set_ylabel("vx, vy (m/s)")
+    turn.set_ylabel("vtheta (deg/s)")
+    a.legend(handles=handles, fontsize=8, loc="upper right", framealpha=0.9)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -340,10 +346,10 @@ class EpisodeFigure:
         self.title = fig.suptitle(title(traj, label).replace("\n", ", "), fontsize=11)
 
         zoom.set_aspect("equal")
-        zoom.set_xlabel("x (mm)")
-        zoom.set_ylabel("y (mm)")
+        zoom.set_xlabel("x (m)")  # metres, as the overview
+        zoom.set_ylabel("y (m)")
         self.body = Polygon(np.zeros((3, 2)), closed=True, color=ROBOT_COLOR, alpha=0.85)
-        self.ball = Circle((0.0, 0.0), ball_radius, color=BALL_COLOR, ec="k")
+        self.ball = Circle((0.0, 0.0), ball_radius / 1000.0, color=BALL_COLOR, ec="k")
         zoom.add_patch(self.body)
         zoom.add_patch(self.ball)
         self.zoom_trail, = zoom.plot([], [], color=BALL_COLOR, linewidth=1.0, alpha=0.6)
@@ -366,26 +372,27 @@ class EpisodeFigure:
         c, s = math.cos(math.radians(th)), math.sin(math.radians(th))
         shape = np.array([[40.0, 0.0], [-80.0, 70.0], [-80.0, -70.0]])  # a wedge pointing along the heading
         self.body.set_xy(np.column_stack([x + c * shape[:, 0] - s * shape[:, 1],
-                                          y + s * shape[:, 0] + c * shape[:, 1]]))
-        self.ball.center = (b[-1, 0], b[-1, 1])
-        self.zoom_trail.set_data(b[max(0, i - 60):, 0], b[max(0, i - 60):, 1])
+                                          y + s * shape[:, 0] + c * shape[:, 1]]) / 1000.0)
+        self.ball.center = (b[-1, 0] / 1000.0, b[-1, 1] / 1000.0)
+        self.zoom_trail.set_data(b[max(0, i - 60):, 0] / 1000.0, b[max(0, i - 60):, 1] / 1000.0)
         # the close-up follows the robot, widening so the ball stays in view (within limits)
         half = min(3000.0, max(500.0, 1.3 * math.hypot(b[-1, 0] - x, b[-1, 1] - y) + 150.0))
-        self.zoom.set_xlim(x - half, x + half)
-        self.zoom.set_ylim(y - half, y + half)
+        self.zoom.set_xlim((x - half) / 1000.0, (x + half) / 1000.0)
+        self.zoom.set_ylim((y - half) / 1000.0, (y + half) / 1000.0)
         v = traj.speeds[min(i, traj.steps - 1)] if traj.steps else np.full(3, np.nan)  # nan: none requested yet
         o = traj.obs[i]
         fault = i > 0 and bool(traj.fault[i - 1])
         self.info.set_text(f"t = {i * traj.dt / traj.report_speedup:6.1f} s  step {i}\n"
-                           f"rho {o[0]:6.0f} mm  gamma {o[1]:6.1f}  phi {o[2]:6.1f}\n"
-                           f"v = ({v[0]:5.1f}, {v[1]:5.1f}, {v[2]:5.1f})" + ("\nFAULT" if fault else ""))
+                           f"rho {o[0] / 1000.0:5.3f} m  gamma {o[1]:6.1f}  phi {o[2]:6.1f} deg\n"
+                           f"v = ({v[0] / 1000.0:6.3f}, {v[1] / 1000.0:6.3f}) m/s, {v[2]:5.1f} deg/s"
+                           + ("\nFAULT" if fault else ""))
         self.info.set_color(FAULT_COLOR if fault else "k")
         return (self.robot_trail, self.ball_trail, self.robot_dot, self.ball_dot, self.body, self.ball,
                 self.zoom_trail, self.info)
 
-    def frame(self, traj: Trajectory) -> np.ndarray:
-        """The state after ``traj``'s last step as an H x W x 3 uint8 image (titled with the episode so
-        far; with ``follow``, the overview fitted to its path so far)."""
+    def frame(self, traj: Trajectory, i: int | None = None) -> np.ndarray:
+        """The state after step ``i`` of ``traj`` (default: its last) as an H x W x 3 uint8 image (titled
+        with the episode so far; with ``follow``, the overview fitted to its path so far)."""
         if self.follow:
             limits = _path_limits(traj)
             if limits != self.limits:
@@ -393,7 +400,7 @@ class EpisodeFigure:
                 self.ax.set_xlim(*limits[0])
                 self.ax.set_ylim(*limits[1])
         self.title.set_text(title(traj, self.label).replace("\n", ", "))
-        moving = self.draw(traj, traj.steps)[:4]  # the overview's; the close-up is redrawn whole
+        moving = self.draw(traj, traj.steps if i is None else i)[:4]  # the overview's; the close-up is redrawn whole
         # What lies over the paths in the overview (spines, labels, the target, the legend), drawn after
         # them as a full draw orders them by zorder; the rest of the overview is a background kept
         # between frames (redrawn when the overview is refitted), so the axes' text is drawn once.
@@ -423,15 +430,21 @@ def animate(traj: Trajectory, paths: list[Path], label: str = "", frames: int = 
     from matplotlib import animation
 
     idx = np.unique(np.linspace(0, traj.steps, min(frames, traj.steps + 1)).round().astype(int))
-    figure = EpisodeFigure(traj, label, ball_radius)
-    anim = animation.FuncAnimation(figure.fig, lambda n: figure.draw(traj, idx[n]), frames=len(idx), blit=False)
     written = []
     for path in map(Path, paths):
         path.parent.mkdir(parents=True, exist_ok=True)
         if path.suffix == ".mp4":
+            figure = EpisodeFigure(traj, label, ball_radius)
+            anim = animation.FuncAnimation(figure.fig, lambda n: figure.draw(traj, idx[n]), frames=len(idx),
+                                           blit=False)
             anim.save(path, writer=animation.FFMpegWriter(fps=fps), dpi=100)
-        else:
-            anim.save(path, writer=animation.PillowWriter(fps=fps), dpi=80)
+        else:  # each frame redraws only what moves (EpisodeFigure.frame): seconds, not a minute
+            from PIL import Image
+
+            figure = EpisodeFigure(traj, label, ball_radius, dpi=80)
+            images = [Image.fromarray(figure.frame(traj, int(i))) for i in idx]
+            images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
+                           duration=int(1000 / fps), loop=0)
         written.append(path)
     return written
 
@@ -446,6 +459,15 @@ class ReplayExists(ValueError):
         names = ", ".join(str(p) for p in paths)
         super().__init__(f"{names} already exist{'s' if len(paths) == 1 else ''}: pass --force to overwrite, "
                          "or choose another --out (or --name)")
+
+
+def default_out(policy: Path) -> Path:
+    """Where a replay goes without ``--out``: the job's ``replays/`` folder for a job's policy
+    (``JOB_DIR/policies/run_R.npz``), else beside the policy (one from the store or elsewhere)."""
+    policy = Path(policy)
+    if policy.parent.name == "policies" and (policy.parent.parent / "job.json").exists():
+        return policy.parent.parent / "replays"
+    return policy.parent
 
 
 def outputs(base: Path, stem: str, animation: bool = True) -> list[Path]:
@@ -487,7 +509,7 @@ def replay(policy: Path, seed: int = 0, noise: float | None = None, beta: float 
     """Replay and draw one episode. Files already there are refused (:class:`ReplayExists`, before the
     episode is run) unless ``force``."""
     policy = Path(policy)
-    base = Path(out) if out is not None else policy.parent
+    base = Path(out) if out is not None else default_out(policy)
     stem = stem or f"{policy.stem}_replay_seed{seed}"
     targets = outputs(base, stem, animation)
     arrays, meta = load_policy(policy)
@@ -520,7 +542,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--noise", type=float, default=None, help="NOISE level (default: the training config's)")
     parser.add_argument("--beta", type=float, default=0.0, help="sharing probability for transfer methods (0: the "
                         "learned policy alone)")
-    parser.add_argument("--out", type=Path, default=None, help="output folder (default: the policy's)")
+    parser.add_argument("-o", "--out", type=Path, default=None,
+                        help="output folder (default: JOB_DIR/replays for a job's policy, else the policy's folder)")
     parser.add_argument("--name", default=None, help="file stem (default: POLICY_replay_seedS)")
     parser.add_argument("--frames", type=int, default=120, help="animation frames, spread over the episode (120)")
     parser.add_argument("--fps", type=int, default=12, help="animation frames per second (12)")

@@ -114,7 +114,7 @@ def test_titles_name_the_run_as_its_file_and_the_tables_do(policy, tmp_path, mon
     real = replay.title
     monkeypatch.setattr(replay, "title", lambda traj, label: labels.append(label) or real(traj, label))
     assert replay.main([str(policy), "--out", str(tmp_path), "--frames", "3"]) == 0
-    assert len(labels) == 2  # the plot's title and the animation's
+    assert len(labels) >= 2  # the plot's title and the animation's (set again with each frame)
     assert all(", run 2," in label and "run 3" not in label for label in labels)
 
 
@@ -162,3 +162,11 @@ def test_a_replay_that_lost_the_race_leaves_the_winners_file(policy, tmp_path, m
         replay.replay(policy, out=tmp_path, stem="r", animation=False)
     assert (tmp_path / "r.png").read_bytes() == b"the other replay's"
     assert [p.name for p in tmp_path.iterdir()] == ["r.png"]
+
+
+def test_a_jobs_replay_goes_into_the_jobs_replays_folder_not_its_policies(tmp_path):
+    job = tmp_path / "job"
+    (job / "policies").mkdir(parents=True)
+    (job / "job.json").write_text("{}")
+    assert replay.default_out(job / "policies" / "run_0.npz") == job / "replays"
+    assert replay.default_out(tmp_path / "store" / "ab" / "run_0.npz") == tmp_path / "store" / "ab"  # not a job's
