@@ -198,8 +198,6 @@ def launch(launcher, job_overrides: Sequence[Sequence[str]], initial_job_idx: in
     from hydra.core.singleton import Singleton
     from hydra.core.utils import configure_log, filter_overrides, setup_globals
     from hydra_plugins.hydra_joblib_launcher._core import process_joblib_cfg
-    from joblib import Parallel, delayed
-    from joblib.externals.loky.process_executor import TerminatedWorkerError
 
     setup_globals()
     configure_log(launcher.config.hydra.hydra_logging, launcher.config.hydra.verbose)
@@ -217,6 +215,54 @@ def launch(launcher, job_overrides: Sequence[Sequence[str]], initial_job_idx: in
     pending = {initial_job_idx + i: list(o) for i, o in enumerate(job_overrides)}
     returns: dict[int, Any] = {}
     blind = 0  # worker deaths in a row that named no job
+    with Interrupts() as interrupts:
+        return _launch_all(launcher, pending, returns, blind, initial_job_idx, job_overrides, joblib_cfg,
+                           singleton_state, interrupts)
+
+
+class Interrupts:
+    """The SIGINT and SIGTERM this process gets while the jobs run, noted before their own handlers run:
+    a Ctrl-C to the terminal's process group also kills the workers, and the sweep must stop, not take
+    their deaths for a lost worker and run their jobs again."""
+
+    def __init__(self):
+        self.seen: list[int] = []
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> "Interrupts":
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.getsignal(sig)
+                signal.signal(sig, self._note)
+        return self
+
+    def _note(self, signum, frame) -> None:
+        self.seen.append(signum)
+        previous = self._previous.get(signum)
+        if callable(previous):
+            previous(signum, frame)
+        elif signum == signal.SIGINT:
+            raise KeyboardInterrupt
+
+    def check(self) -> None:
+        """Stop the sweep as its signal says, if one came (else nothing)."""
+        if signal.SIGINT in self.seen:
+            raise KeyboardInterrupt
+        if self.seen:
+            from .app import Terminated  # what dribble's SIGTERM handler raises
+
+            raise Terminated(self.seen[0])
+
+    def __exit__(self, *exc) -> None:
+        for sig, previous in self._previous.items():
+            signal.signal(sig, previous)
+
+
+def _launch_all(launcher, pending, returns, blind, initial_job_idx, job_overrides, joblib_cfg, singleton_state,
+                interrupts: Interrupts):
+    from joblib import Parallel, delayed
+    from joblib.externals.loky.process_executor import TerminatedWorkerError
+
     while pending:
         since, finished = time.time(), len(returns)
         calls = [delayed(_run)(idx, overrides, launcher.hydra_context, launcher.config, launcher.task_function,
@@ -227,6 +273,7 @@ def launch(launcher, job_overrides: Sequence[Sequence[str]], initial_job_idx: in
                     returns[idx] = ret
                     del pending[idx]
         except TerminatedWorkerError as e:
+            interrupts.check()  # the workers died of this process's Ctrl-C or SIGTERM: the sweep stops
             started = {idx: w for idx in pending if (w := _worker(_job_dir(launcher, idx, pending[idx]), since))}
             dead = {pid: n for n, pid in reversed(list(enumerate(deaths.order)))}  # each PID's first death
             killed = [idx for idx, (pid, _) in started.items() if pid in dead]

@@ -65,7 +65,7 @@ def atomic_writer(path: Path):
     except BaseException as e:
         if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
-        if isinstance(e, OSError) and e.filename != str(path):
+        if isinstance(e, OSError) and e.filename in (None, tmp):  # one naming another file (written inside) keeps it
             raise type(e)(e.errno, e.strerror or str(e), str(path)) from e
         raise
 
