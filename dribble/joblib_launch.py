@@ -248,10 +248,11 @@ class Interrupts:
         """Stop the sweep as its signal says, if one came (else nothing)."""
         if signal.SIGINT in self.seen:
             raise KeyboardInterrupt
-        if self.seen:
-            from .app import Terminated  # what dribble's SIGTERM handler raises
-
-            raise Terminated(self.seen[0])
+        if self.seen:  # what this process's own handler raises (dribble's SIGTERM: its Terminated)
+            previous = self._previous.get(self.seen[0])
+            if callable(previous):
+                previous(self.seen[0], None)
+            raise SystemExit(128 + self.seen[0])
 
     def __exit__(self, *exc) -> None:
         for sig, previous in self._previous.items():

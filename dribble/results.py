@@ -50,22 +50,26 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
 def atomic_writer(path: Path):
     """A binary file to write ``path`` through: a temporary file beside it, renamed into place when
     the block ends without an error (and removed when it does not). For files too large to build
-    in memory first; an OSError names ``path``."""
+    in memory first; an OSError names ``path`` (one raised inside the block that names another
+    file, written there too, keeps that file's name)."""
     path = Path(path)
     tmp = None
+    inside = False
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         os.fchmod(fd, 0o666 & ~UMASK)  # mkstemp's 0600 would hide results from a cluster's other users
         with os.fdopen(fd, "wb") as f:
+            inside = True
             yield f
+            inside = False
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException as e:
         if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
-        if isinstance(e, OSError) and e.filename in (None, tmp):  # one naming another file (written inside) keeps it
+        if isinstance(e, OSError) and e.filename != str(path) and not (inside and e.filename is not None):
             raise type(e)(e.errno, e.strerror or str(e), str(path)) from e
         raise
 
