@@ -639,10 +639,12 @@ def test_sigterm_to_a_joblib_sweep_stops_its_workers(tmp_path, name):
 @pytest.mark.slow
 def test_ctrl_c_prints_one_line(tmp_path):
     sweep = tmp_path / "sweep"
-    proc = subprocess.Popen(sweep_command(sweep, SLOW_SWEEP + ["store=null"]), cwd=tmp_path, stdin=subprocess.DEVNULL,
+    longer = [a for a in SLOW_SWEEP if not a.startswith("runs=")] + ["runs=10"]  # still running when Ctrl-C comes
+    proc = subprocess.Popen(sweep_command(sweep, longer + ["store=null"]), cwd=tmp_path, stdin=subprocess.DEVNULL,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         _wait_for_a_running_job(sweep, proc)
+        assert proc.poll() is None, "the sweep ended before it could be interrupted"
         os.killpg(proc.pid, signal.SIGINT)  # a terminal's Ctrl-C goes to the whole process group
         out, err = proc.communicate(timeout=60)
         assert proc.returncode == 130
