@@ -315,9 +315,20 @@ def version_line() -> str:
     return f"dribble {__version__} (Hydra {hydra.__version__}, Python {sys.version.split()[0]})"
 
 
-def main() -> None:
+def _interruptible() -> None:
+    """Ctrl-C and SIGTERM stop dribble (a sweep's workers with it, one line said) even when the process
+    that started it ignored or blocked them: a signal disposition and mask are inherited, and a sweep
+    that cannot be stopped would run on, and end 0, after its user asked it to stop."""
     import signal
 
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _terminate)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+
+
+def main() -> None:
     if "--version" in sys.argv[1:]:  # Hydra's own --version would print only Hydra's
         print(version_line())
         return
@@ -345,7 +356,7 @@ def main() -> None:
     os.environ["HYDRA_FULL_ERROR"] = "1"
     from .locks import LockedError
 
-    signal.signal(signal.SIGTERM, _terminate)
+    _interruptible()
     try:
         hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")(task)()
     except (KeyboardInterrupt, Terminated) as e:

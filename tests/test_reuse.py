@@ -656,6 +656,35 @@ def test_ctrl_c_prints_one_line(tmp_path):
             proc.wait()
 
 
+@pytest.mark.faults
+@pytest.mark.slow
+@pytest.mark.parametrize("parent", ["ignores", "blocks"])
+def test_ctrl_c_stops_a_sweep_whose_parent_ignored_or_blocked_it(tmp_path, parent):
+    """A disposition or a signal mask is inherited: dribble is still stopped by Ctrl-C."""
+    def inherit():
+        if parent == "ignores":
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        else:
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+
+    sweep = tmp_path / "sweep"
+    longer = [a for a in SLOW_SWEEP if not a.startswith("runs=")] + ["runs=10"]
+    proc = subprocess.Popen(sweep_command(sweep, longer + ["store=null"]), cwd=tmp_path, stdin=subprocess.DEVNULL,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=inherit)
+    try:
+        _wait_for_a_running_job(sweep, proc)
+        assert proc.poll() is None, "the sweep ended before it could be interrupted"
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 130, err[-2000:]
+        assert err.strip().splitlines()[-1] == "dribble: interrupted; rerun the same command to resume"
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+
 # -- 10. one line, naming the file ---------------------------------------------------------------------------------------
 
 def test_replay_of_a_missing_file_says_no_such_file(tmp_path, capsys):
