@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import shutil
 import subprocess
 import sys
@@ -138,13 +137,16 @@ class ScriptedStream:
     def random(self, size=None):
         if size is not None:
             return np.array([self.random() for _ in range(int(np.prod(size)))]).reshape(size)
+        return self._next("uniform", "used_u")
+
+    def _next(self, kind: str, used: str) -> float:
+        """The block's next recorded draw of ``kind`` (its ``uniform`` or ``normal`` list; ``used`` counts them)."""
         b = self.block
-        if b.used_u >= len(b.uniform):
-            raise RuntimeError(f"{self.name}: dribble draws uniform #{b.used_u + 1} in {b.what}; the original drew "
-                               f"{len(b.uniform)}")
-        u = b.uniform[b.used_u]
-        b.used_u += 1
-        return float(u)
+        values, n = getattr(b, kind), getattr(b, used)
+        if n >= len(values):
+            raise RuntimeError(f"{self.name}: dribble draws {kind} #{n + 1} in {b.what}; the original drew {len(values)}")
+        setattr(b, used, n + 1)
+        return float(values[n])
 
     def standard_normal(self, size=None):
         if size is not None:
@@ -156,12 +158,7 @@ class ScriptedStream:
                 raise RuntimeError(f"{self.name}: a NASh normal before the sharing draw in {b.what}")
             b.used_n = 1
             return float(n_src if b.uniform[0] < beta else n_own)
-        if b.used_n >= len(b.normal):
-            raise RuntimeError(f"{self.name}: dribble draws normal #{b.used_n + 1} in {b.what}; the original drew "
-                               f"{len(b.normal)}")
-        n = b.normal[b.used_n]
-        b.used_n += 1
-        return float(n)
+        return self._next("normal", "used_n")
 
     def uniform(self, low=0.0, high=1.0, size=None):
         return low + (high - low) * self.random(size)
