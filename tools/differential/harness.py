@@ -41,13 +41,25 @@ class Method:
     q_init: float
     nash: int
     dribble: tuple[str, ...]  # Hydra overrides
+    stored: str | None = None  # the test protocol (TRANSFER -1): the results file whose tables it loads
+
+    @property
+    def test(self) -> bool:
+        return self.transfer < 0
 
 
 METHODS = {
     "dl_zeros": Method("dl_zeros", "55c524f", 0.05, 0, 0.0, 0, ("method=dl_zeros",)),
     "cosh_pessimistic": Method("cosh_pessimistic", "9616eb8", 0.1, 1, -5.0, 0, ("method=cosh_pessimistic",)),
     "nash_optimistic": Method("nash_optimistic", "58ce140", 0.1, 1, 5.0, 1, ("method=nash_optimistic",)),
+    # the test protocol as RUN_SCRIPT.m is committed at these commits: 100 episodes at NOISE 0.15,
+    # epsilon 0, no update, p decaying over the 100 episodes, on the tables Dribbling2d loads
+    "cosh_pessimistic_test": Method("cosh_pessimistic_test", "9616eb8", 0.15, -1, -5.0, 0,
+                                    ("method=cosh_pessimistic",), "resultsFull_Learn_CoSh-TD-RL-Qi5.mat"),
+    "nash_optimistic_test": Method("nash_optimistic_test", "58ce140", 0.15, -1, 5.0, 1,
+                                   ("method=nash_optimistic",), "resultsFull_Learn_NASh-TD-RL-Qi5.mat"),
 }
+TEST_EPISODES = 100  # the test protocol's conf.episodes, also its schedule
 # dribble's update as the original writes it: every trace kept (no cutoff), updated eagerly
 EXACT = ("learner.trace_cutoff=0.0", "learner.trace_update=eager")
 
@@ -85,6 +97,17 @@ def run_original(clone: Path, method: Method, episodes: int, save_eps: list[int]
     if not out.exists():
         raise RuntimeError(f"octave failed:\n{res.stdout}\n{res.stderr}")
     return out
+
+
+def stored_tables(clone: Path, method: Method) -> list[np.ndarray]:
+    """The three Q tables (vx, vy, vtheta) the original's test protocol loads (``results.Qok_*``)."""
+    import io
+
+    from scipy.io import loadmat
+    blob = subprocess.run(["git", "-C", str(clone), "show", f"{method.commit}:{method.stored}"], check=True,
+                          capture_output=True).stdout
+    res = loadmat(io.BytesIO(blob), squeeze_me=True, struct_as_record=False)["results"]
+    return [np.asarray(getattr(res, f"Qok_{a}"), dtype=float) for a in ("x", "y", "rot")]
 
 
 def load_original(path: Path) -> dict:
@@ -190,6 +213,8 @@ def build_blocks(orig: dict, method: Method, eps: np.ndarray) -> tuple[list[Bloc
     rec = orig["rec"]
     lines = decision_lines(rec)
     world, agents = [], []
+    after_step = []  # per agent block: the world steps of its episode before it
+    steps_of = {}  # episode: its world steps so far
     i, n = 0, len(rec)
     while i < n:
         r = rec[i]
@@ -211,6 +236,7 @@ def build_blocks(orig: dict, method: Method, eps: np.ndarray) -> tuple[list[Bloc
                 assert kinds == [RANDN, RANDN, RAND], (i, kinds)
                 world.append(Block(f"step:{ep}", uniform=[seg[2][R_V]],
                                    normal=[seg[0][R_V], seg[1][R_V], seg[1][R_V + 1]]))
+                steps_of[ep] = steps_of.get(ep, 0) + 1
             i = j
             continue
         below, line = int(r[R_BELOW]), int(r[R_LINE])
@@ -220,7 +246,12 @@ def build_blocks(orig: dict, method: Method, eps: np.ndarray) -> tuple[list[Bloc
         seg = rec[i:j]
         agent = lines[below].index(line)
         agents.append(agent_block(seg, below, agent, ep, method, eps[ep - 1]))
+        after_step.append(steps_of.get(ep, 0))
         i = j
+    if method.test:
+        # the original chooses the next actions after an episode's last step (to bootstrap, an update
+        # the test protocol then skips); dribble's frozen learner does not choose there
+        agents = [b for b, k in zip(agents, after_step) if k < steps_of.get(int(b.what.split(":")[1]), 0)]
     return world, agents
 
 
@@ -254,10 +285,16 @@ def agent_block(seg: np.ndarray, below: int, agent: int, ep: int, method: Method
 # -- dribble, on the scripted draws ----------------------------------------------------------------
 
 class WorldProxy:
-    """The simulator, opening a world block at each reset and step."""
+    """The simulator, opening a world block at each reset and step.
 
-    def __init__(self, sim, stream: ScriptedStream):
+    With ``snaps`` (``--resync``), every step starts from the original's world after the previous
+    step (robot pose and speed, ball position, speed and direction, as the original's snapshot holds
+    them), so the rounding of the two geometries cannot accumulate: each step then differs from the
+    original's by one step's rounding, and what is compared is the learning rules."""
+
+    def __init__(self, sim, stream: ScriptedStream, snaps: dict | None = None, episode: list | None = None):
         self.sim, self.stream = sim, stream
+        self.snaps, self.episode = snaps, episode
 
     def reset(self, **kw):
         self.stream.next_block("reset")
@@ -265,7 +302,20 @@ class WorldProxy:
 
     def step(self, speeds):
         self.stream.next_block("step")
+        if self.snaps is not None:
+            self.resync(self.snaps.get((self.episode[0], self.sim.steps)))
         return self.sim.step(speeds)
+
+    def resync(self, o) -> None:
+        if o is None:  # past the original's steps: the episode lengths differ, compare() reports it
+            return
+        w = self.sim.world
+        w[0:2] = o[S_P:S_P + 2]
+        w[2] += wrap(o[S_P + 2] - w[2])  # the original never wraps theta; dribble keeps its own turn
+        w[3:6] = o[S_V:S_V + 3]
+        w[6:8] = o[S_B:S_B + 2]
+        w[8] = o[S_BV]
+        w[9] += wrap(o[S_BD] - w[9])
 
     def __getattr__(self, name):
         return getattr(self.sim, name)
@@ -296,21 +346,41 @@ def original_schedule(episodes: int, factor: float = 8.0) -> np.ndarray:
     return np.array([1.0] + [math.exp(-i * eps_dec) for i in range(1, episodes)])
 
 
-def run_dribble(method: Method, orig: dict, episodes: int, overrides: tuple[str, ...], schedule: int = 2000):
-    """dribble's reference path on the original's draws; per-step rows, per-episode stats, Q tables."""
+def run_dribble(method: Method, orig: dict, episodes: int, overrides: tuple[str, ...], schedule: int = 2000,
+                resync: bool = False, tables: list[np.ndarray] | None = None):
+    """dribble's reference path on the original's draws; per-step rows, per-episode stats, Q tables.
+    ``resync``: every step starts from the original's world after the previous one (:class:`WorldProxy`).
+    For a test method (``method.test``), ``tables`` are the original's stored tables: dribble imports
+    them as ``dribble-import`` does and runs its test protocol (eps 0, frozen, beta decaying by
+    ``evaluate.beta_kappa``, checked against the original's p)."""
     sys.path.insert(0, str(HERE.parents[1]))
     from dribble import protocol
     from dribble.bench import compose
+    from dribble.importer import build_policy
     from dribble.runner import build
+    from dribble.schedules import epsilon
 
+    test = method.test
+    if test:
+        overrides = (f"simulator.noise={method.noise}", f"evaluate.episodes={schedule}", *overrides)
     cfg = compose([*method.dribble, f"learner.episodes={schedule}", *overrides])
     plugins = build(cfg)
     sim, learner = plugins.simulator, plugins.learner
-    eps = original_schedule(schedule)[:episodes]
-    world_blocks, agent_blocks = build_blocks(orig, method, original_schedule(schedule))
+    p = original_schedule(schedule)
+    if test:
+        beta = epsilon(schedule, cfg.evaluate.beta_kappa, cfg.evaluate.beta_offset)
+        if not np.allclose(beta, p, rtol=1e-6, atol=0.0):
+            raise RuntimeError(f"dribble's test beta {beta[:3]}... is not the original's p {p[:3]}...")
+        eps = np.zeros(episodes)
+        beta = beta[:episodes]
+    else:
+        eps = beta = p[:episodes]
+    world_blocks, agent_blocks = build_blocks(orig, method, p)
     wrng, arng = ScriptedStream(world_blocks, "world"), ScriptedStream(agent_blocks, "agents")
     sim.np_random = wrng
     learner.begin_run(arng)
+    if test:
+        learner.load_policy(build_policy(tables, learner))
     learner.transfer = TransferProxy(learner.transfer, arng)
     grids = learner.grids
     steps: list[list[float]] = []
@@ -324,7 +394,8 @@ def run_dribble(method: Method, orig: dict, episodes: int, overrides: tuple[str,
         steps.append([ep_holder[0], s.steps, *acts, *rewards, *obs, *info["truth"], *w[3:6], *w[0:3], *w[6:10],
                       float(info["termination"] != "running")])
 
-    world = protocol.SimulatorWorld(WorldProxy(sim, wrng), on_step)
+    snaps = {(int(o[S_EP]), int(o[S_STEP])): o for o in orig["snap"]} if resync else None
+    world = protocol.SimulatorWorld(WorldProxy(sim, wrng, snaps, ep_holder), on_step)
     agents = protocol.LearnerAgents(learner)
     out = np.zeros((episodes, protocol.N_STATS))
     tables = {}
@@ -332,7 +403,7 @@ def run_dribble(method: Method, orig: dict, episodes: int, overrides: tuple[str,
     for e in range(episodes):
         ep_holder[0] = e + 1
         try:
-            protocol.run_episodes(world, wrng, agents, None, eps[e:e + 1], eps[e:e + 1], True, out[e:e + 1])
+            protocol.run_episodes(world, wrng, agents, None, eps[e:e + 1], beta[e:e + 1], not test, out[e:e + 1])
         except RuntimeError as err:  # dribble wanted a draw the original did not make: a divergence
             error = f"episode {e + 1}: {err}"
             break
@@ -422,6 +493,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1, help="Octave's twister seed")
     ap.add_argument("--defaults", action="store_true",
                     help="dribble's default update (trace cutoff 1e-10, lazy) instead of the exact one")
+    ap.add_argument("--resync", action="store_true",
+                    help="start every step from the original's world after the previous one (the learning "
+                         "rules compared without the two geometries' rounding accumulating)")
     ap.add_argument("--work", type=Path, help="scratch directory (default: a temporary one)")
     ap.add_argument("--json", type=Path, help="write the result here")
     ap.add_argument("-o", "--override", action="append", default=[], help="another dribble override")
@@ -429,13 +503,19 @@ def main(argv=None) -> int:
     method = METHODS[a.method]
     work = a.work or Path(tempfile.mkdtemp(prefix="differential-"))
     save_eps = sorted({1, min(10, a.episodes), a.episodes})
-    mat = run_original(a.original.expanduser(), method, a.episodes, save_eps, a.seed, work, a.commit)
+    clone = a.original.expanduser()
+    schedule = TEST_EPISODES if method.test else 2000
+    if a.episodes > schedule:
+        ap.error(f"--episodes {a.episodes}: the {method.name} schedule has {schedule}")
+    mat = run_original(clone, method, a.episodes, save_eps, a.seed, work, a.commit, schedule)
     orig = load_original(mat)
     overrides = tuple(a.override) + (() if a.defaults else EXACT)
-    mine, stats, tables, error, wrng, arng = run_dribble(method, orig, a.episodes, overrides)
+    stored = stored_tables(clone, method) if method.test else None
+    mine, stats, tables, error, wrng, arng = run_dribble(method, orig, a.episodes, overrides, schedule,
+                                                         resync=a.resync, tables=stored)
     res = compare(orig, mine, stats, tables)
     res.update(method=method.name, commit=a.commit or method.commit, episodes=a.episodes, seed=a.seed,
-               overrides=list(overrides), draw_error=error, selection_mismatches=arng.errors[:5],
+               overrides=list(overrides), resync=a.resync, draw_error=error, selection_mismatches=arng.errors[:5],
                world_draws=len(wrng.blocks), agent_decisions=len(arng.blocks))
     text = json.dumps(res, indent=1, default=float)
     if a.json:
