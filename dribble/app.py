@@ -328,6 +328,15 @@ def _interruptible() -> None:
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
 
 
+def _register_sweeper() -> None:
+    """hydra/sweeper=optuna_study's class registered with Hydra by hand: Hydra finds plugins by listing
+    the hydra_plugins namespace's modules, which misses a package installed in editable mode."""
+    from hydra.core.plugins import Plugins
+    from hydra_plugins.dribble_optuna_sweeper.optuna_study_sweeper import OptunaStudySweeper
+
+    Plugins.instance().register(OptunaStudySweeper)
+
+
 def main() -> None:
     if "--version" in sys.argv[1:]:  # Hydra's own --version would print only Hydra's
         print(version_line())
@@ -350,6 +359,7 @@ def main() -> None:
     from .schema import store_schema
 
     store_schema()
+    _register_sweeper()
     # Hydra prints its own errors (an unknown key, a wrong type, a bad override) over several lines
     # and without the value; with HYDRA_FULL_ERROR=1 it raises them instead, and we print one line.
     os.environ.setdefault("DRIBBLE_FULL_ERROR", os.environ.get("HYDRA_FULL_ERROR", ""))

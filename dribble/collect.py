@@ -217,6 +217,8 @@ def job_row(d: Path, row: dict) -> dict | None:
                family=family, seconds=record.get("seconds"))
     if record.get("objective") is not None:
         row["objective"] = record["objective"]
+    if record.get("pruned_after_runs") is not None:
+        row["pruned_after_runs"] = record["pruned_after_runs"]
     return record
 
 
@@ -266,17 +268,26 @@ def write_manifest(sweep_dir: Path, before: dict[str, tuple], jobs: list[dict]) 
         "files": {n: file_digest(sweep_dir / n) for n in written}}, indent=1, sort_keys=True) + "\n")
 
 
+def _pruned_cell(runs) -> str:
+    return "" if pd.isna(runs) else f"{int(runs)} runs"
+
+
 def write_study(sweep_dir: Path, jobs: pd.DataFrame, swept: list[str], episodes: Path | None) -> None:
     """A search's trials (study.csv, best first) and its best one's test row beside Table 2's (study.md):
-    for a sweep whose jobs return an ``objective`` (``hydra/sweeper=optuna``, ``experiment=tune_slow_source``)."""
+    for a sweep whose jobs return an ``objective`` (``hydra/sweeper=optuna_study``: ``experiment=tune_slow_source``, ``tune_dl``)."""
     from . import reference
     from .report import Settings
 
-    trials = jobs[(jobs["status"] == "ok") & jobs["objective"].notna()].sort_values(["objective", "job"], kind="stable")
-    atomic_write_text(sweep_dir / "study.csv", trials[["job", *swept, "objective"]].to_csv(index=False))
+    trials = jobs[(jobs["status"] == "ok") & jobs["objective"].notna()].copy()
+    pruned = trials["pruned_after_runs"].notna() if "pruned_after_runs" in trials else pd.Series(False, trials.index)
+    trials["pruned_after_runs"] = trials["pruned_after_runs"].astype("Int64") if pruned.any() else pd.NA
+    # complete trials first, best first (a pruned trial's score is over the runs it kept: no rival of theirs)
+    trials = trials.assign(_pruned=pruned).sort_values(["_pruned", "objective", "job"], kind="stable")
+    atomic_write_text(sweep_dir / "study.csv", trials[["job", *swept, "objective", "pruned_after_runs"]].to_csv(index=False))
     lines = [f"# Study of {sweep_dir.name}", "",
-             f"{len(trials)} trials scored of {len(jobs)} jobs; a lower objective is better.", ""]
-    if len(trials):
+             f"{len(trials)} trials scored of {len(jobs)} jobs ({int(pruned.sum())} pruned); a lower objective is better.",
+             ""]
+    if len(trials) and not trials["_pruned"].iat[0]:
         best = trials.iloc[0]
         lines += ["## Best trial", "", f"job {int(best['job'])}: "
                   + ", ".join(f"`{k}={best[k]}`" for k in swept) + f"; objective {best['objective']:.4f}", ""]
@@ -300,11 +311,12 @@ def write_study(sweep_dir: Path, jobs: pd.DataFrame, swept: list[str], episodes:
                 lines.append(f"| Table 2 | {p['t_dp_s']:.2f} ± {p['t_dp_sd']:.2f} | "
                              f"{p['pct_t_fs']:.2f} ± {p['pct_t_fs_sd']:.2f} |")
             lines.append("")
-        lines += ["## Trials (best first)", "", "| job | " + " | ".join(swept) + " | objective |",
-                  "|---|" + "---|" * len(swept) + "---|"]
+    if len(trials):
+        lines += ["## Trials (complete ones first, best first)", "",
+                  "| job | " + " | ".join(swept) + " | objective | pruned after |", "|---|" + "---|" * len(swept) + "---|---|"]
         lines += [f"| {int(t['job'])} | " + " | ".join(f"{t[k]:.4g}" if isinstance(t[k], float) else str(t[k])
-                                                       for k in swept) + f" | {t['objective']:.4f} |"
-                  for _, t in trials.iterrows()]
+                                                       for k in swept)
+                  + f" | {t['objective']:.4f} | {_pruned_cell(t['pruned_after_runs'])} |" for _, t in trials.iterrows()]
     atomic_write_text(sweep_dir / "study.md", "\n".join(lines) + "\n")
 
 

@@ -81,6 +81,7 @@ JOBS_COLUMNS = _columns(  # jobs.csv, one row per job folder; then one column pe
     ("family", "text", RECORD, "the group of methods it is compared within (the learner's method_family)"),
     ("seconds", "float64", RECORD, "the job's wall time"),
     ("objective", "float64", RECORD, "the job's score for a sweeper (objective.name), lower is better"),
+    ("pruned_after_runs", "float64", RECORD, "the runs after which the pruner of hydra/sweeper=optuna_study stopped the trial (empty: not pruned)"),
 )
 TABLES = {"episodes": EPISODE_COLUMNS, "sweep": SWEEP_COLUMNS, "jobs": JOBS_COLUMNS}
 TEXT = tuple(c.name for c in EPISODE_COLUMNS.values() if c.dtype == "text")  # held as categories in memory

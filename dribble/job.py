@@ -24,13 +24,14 @@ from .job_checks import build_checked, check_top_level
 from .job_folder import clear_results
 from .job_table import CURVE_COLUMNS, JobTable, draw_learning_curve, final_values, identity_columns, summarize
 from .measures import best_run, best_run_score
-from .objective import check_objective
+from .objective import check_objective, objective
 from .replicates import job_runs
 from .results import file_digest, load_evaluate_policy, write_json
 from .runner import choose_engine, engine_line
 from .schedules import epsilon
 from .store import fingerprint, job_key
 from .training import Training
+from .trial_report import TrialReport
 
 log = logging.getLogger("dribble")
 
@@ -52,6 +53,8 @@ class Job:
         self.evaluation = Evaluation(cfg, self.plugins, self.method) if cfg.evaluate.enabled else None
         self.training = Training(cfg, self.plugins, self.fast, self.method, self.dir)
         check_objective(cfg, self.plugins)
+        self.trial = TrialReport.for_job(cfg)  # a trial of hydra/sweeper=optuna_study: reported to, maybe pruned
+        self.pruned_after: int | None = None
         from .loggers import TimedLogger
 
         self.logger = TimedLogger(cfg, self.dir, self.dir.parent if job_num is not None else None, self.method,
@@ -67,6 +70,7 @@ class Job:
         record = {"status": "ok", "method": self.method, "method_identity": method_identity(self.cfg, self.plugins),
                   "key": key, "job": self.job_num, "fingerprint": fingerprint(self.cfg), "best_run": best,
                   "tested_runs": tested, "scores": scores,
+                  **({"pruned_after_runs": self.pruned_after} if self.pruned_after is not None else {}),
                   **summarize(episodes, self.cfg, self.plugins, self.method, scores, best)}
         written = ["episodes.parquet", *(f"policies/run_{r}.{ext}" for r in scores for ext in ("npz", "yaml"))]
         curve = episodes[CURVE_COLUMNS] if self.cfg.figures and len(episodes) else None
@@ -91,11 +95,22 @@ class Job:
                 policy = {k: np.array(v) for k, v in self.plugins.learner.policy().items()}
             if test_all:  # tested now, while the learner holds this run's tables: one run's tables at a time
                 tests.append(self.test_part(run, policy))
+            if self.trial.active and self.report_trial(scores, tests, test_all):
+                self.pruned_after = len(scores)
+                break
         best = best_run(scores) if scores else 0  # a given policy, or a learner that does not train: run 0
         if self.evaluation is not None and not tests:
             tests.append(self.test_part(best, policy))
         self.table.parts += tests
         return scores, best, [run for _, run, *_ in tests]
+
+    def report_trial(self, scores: dict[int, float], tests: list, test_all: bool) -> bool:
+        """The objective over the runs so far, reported to the job's trial; True: the pruner stops the job.
+        (An objective of the test protocol is known so far only when every run is tested.)"""
+        if self.evaluation is not None and not test_all and self.cfg.objective.name == "table2_row":
+            return False
+        value = objective(self.cfg, self.plugins, self.table.rows(self.table.parts + tests), best_run(scores))
+        return self.trial.after_run(value, len(scores))
 
     def train_part(self, run: int) -> float:
         """Run ``run`` trained into the table and logged; its score by the paper's best-run rule."""

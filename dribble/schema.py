@@ -124,7 +124,7 @@ class ReportConfig:
 
 @dataclass
 class ObjectiveConfig:
-    """What a job returns to a sweeper such as Optuna's (``hydra/sweeper=optuna``); lower is better;
+    """What a job returns to a sweeper such as Optuna (``hydra/sweeper=optuna_study``); lower is better;
     null: its record."""
 
     name: Optional[str] = None  # null | table2_row (distance of the test row from `row`) | fitness (final-window F)

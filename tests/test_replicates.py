@@ -122,7 +122,7 @@ def test_the_scaling_bench_checks_the_pooled_table_against_one_job():
 
 @pytest.mark.slow
 def test_shards_with_another_sweeper_are_refused_before_any_job(tmp_path):
-    pytest.importorskip("hydra_plugins.hydra_optuna_sweeper")
+    pytest.importorskip("optuna")
     import subprocess
 
     out = subprocess.run([*dribble_command(), "experiment=tune_slow_source", "shards=2", "runs=2", "store=null",

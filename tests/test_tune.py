@@ -1,5 +1,9 @@
-"""Hydra's Optuna sweeper over dribble: a job returns its objective, the study is written beside the tables."""
+"""Optuna over dribble (hydra/sweeper=optuna_study, dribble.optuna_sweeper): a job returns its objective,
+the study lives in its storage (resumable), a learning trial is pruned between runs, the study is written
+beside the tables. The studies are read back with Optuna's own API."""
 from __future__ import annotations
+
+import json
 
 import pandas as pd
 import pytest
@@ -30,12 +34,20 @@ def test_a_bad_objective_is_refused_before_any_episode(compose_config, tmp_path,
         Job(compose_config("method=slow_source", "store=null", *overrides), tmp_path)
 
 
+TUNE_SLOW = ("experiment=tune_slow_source", "evaluate.episodes=20", "evaluate.window=[10,20]", "store=null")
+TUNE_DL = ("experiment=tune_dl", "learner.episodes=60", "runs=3", "store=null")
+
+
+def load_study(out, name):
+    optuna = pytest.importorskip("optuna")
+    return optuna.load_study(study_name=name, storage=f"sqlite:///{out / 'optuna.db'}")
+
+
 @pytest.mark.slow
 def test_an_optuna_study_of_the_slow_source(tmp_path):
-    pytest.importorskip("hydra_plugins.hydra_optuna_sweeper")
+    pytest.importorskip("optuna")
     out = tmp_path / "study"
-    proc = dribble(tmp_path, "experiment=tune_slow_source", "hydra.sweeper.n_trials=4", "evaluate.episodes=20",
-                   "evaluate.window=[10,20]", "store=null", f"hydra.sweep.dir={out}")
+    proc = dribble(tmp_path, *TUNE_SLOW, "hydra.sweeper.n_trials=4", f"hydra.sweep.dir={out}")
     assert proc.returncode == 0, proc.stderr[-3000:]
     best = yaml.safe_load((out / "optimization_results.yaml").read_text())
     study = pd.read_csv(out / "study.csv")
@@ -43,3 +55,110 @@ def test_an_optuna_study_of_the_slow_source(tmp_path):
     assert study["objective"].iat[0] == pytest.approx(best["best_value"])
     assert study["source.k_rho"].iat[0] == pytest.approx(best["best_params"]["source.k_rho"])
     assert "Table 2" in (out / "study.md").read_text()
+    stored = load_study(out, "tune_slow_source")  # the study, as Optuna reads it
+    assert [t.state.name for t in stored.trials] == ["COMPLETE"] * 4
+    assert stored.best_value == pytest.approx(best["best_value"])
+    by_job = study.set_index("job")
+    for t in stored.trials:  # trial n is job n, which ran the trial's parameters
+        assert by_job.at[t.number, "objective"] == pytest.approx(t.value)
+        assert by_job.at[t.number, "source.k_phi_theta"] == pytest.approx(t.params["source.k_phi_theta"])
+
+
+@pytest.mark.slow
+def test_the_same_command_again_continues_the_study(tmp_path):
+    pytest.importorskip("optuna")
+    out = tmp_path / "study"
+    for n in (2, 4):
+        proc = dribble(tmp_path, *TUNE_SLOW, f"hydra.sweeper.n_trials={n}", f"hydra.sweep.dir={out}")
+        assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "2 of 4 trials finished before" in proc.stdout + proc.stderr
+    stored = load_study(out, "tune_slow_source")
+    assert [t.number for t in stored.trials] == [0, 1, 2, 3]
+    assert sorted(int(d.name) for d in out.iterdir() if d.name.isdigit()) == [0, 1, 2, 3]
+    params = [tuple(t.params.values()) for t in stored.trials]
+    assert len(set(params)) == 4  # the resumed sampler does not draw the first trials again
+    assert len(pd.read_csv(out / "study.csv")) == 4
+
+
+@pytest.mark.slow
+def test_a_trial_a_killed_sweep_left_running_is_asked_again(tmp_path):
+    optuna = pytest.importorskip("optuna")
+    out = tmp_path / "study"
+    out.mkdir()
+    study = optuna.create_study(study_name="tune_slow_source", storage=f"sqlite:///{out / 'optuna.db'}")
+    left = study.ask({"source.k_rho": optuna.distributions.FloatDistribution(0.6, 1.4),
+                      "source.k_phi_theta": optuna.distributions.FloatDistribution(-0.6, 0.0)})
+    proc = dribble(tmp_path, *TUNE_SLOW, "hydra.sweeper.n_trials=2", f"hydra.sweep.dir={out}")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    trials = load_study(out, "tune_slow_source").trials
+    assert [t.state.name for t in trials] == ["FAIL", "COMPLETE"]
+    assert trials[1].params == left.params  # its parameters ran, as the next trial
+
+
+@pytest.mark.slow
+def test_a_learning_trial_is_pruned_between_runs(tmp_path):
+    pytest.importorskip("optuna")
+    out = tmp_path / "study"
+    # a pruner that stops every trial at its second run (F > 0 always): each job keeps 2 of its 3 runs
+    proc = dribble(tmp_path, *TUNE_DL, "hydra.sweeper.n_trials=2", f"hydra.sweep.dir={out}",
+                   "hydra.sweeper.pruner._target_=optuna.pruners.ThresholdPruner", "~hydra.sweeper.pruner.n_startup_trials",
+                   "+hydra.sweeper.pruner.upper=0.0", "hydra.sweeper.pruner.n_warmup_steps=2")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    trials = load_study(out, "tune_dl").trials
+    assert [t.state.name for t in trials] == ["PRUNED", "PRUNED"]
+    for t in trials:
+        assert sorted(t.intermediate_values) == [1, 2] and t.user_attrs["pruned_after_runs"] == 2
+        record = json.loads((out / str(t.number) / "job.json").read_text())
+        assert record["pruned_after_runs"] == 2 and sorted(record["scores"]) == ["0", "1"]
+        assert record["objective"] == pytest.approx(t.intermediate_values[2])  # its score over the runs it kept
+        table = pd.read_parquet(out / str(t.number) / "episodes.parquet", columns=["run"])
+        assert sorted(table["run"].unique()) == [0, 1]
+    assert yaml.safe_load((out / "optimization_results.yaml").read_text())["trials"]["pruned"] == 2
+    assert pd.read_csv(out / "study.csv")["pruned_after_runs"].tolist() == [2, 2]
+    assert "| 2 runs |" in (out / "study.md").read_text() and "## Best trial" not in (out / "study.md").read_text()
+
+
+@pytest.mark.slow
+def test_without_a_pruner_a_learning_trial_trains_every_run(tmp_path):
+    pytest.importorskip("optuna")
+    out = tmp_path / "study"
+    proc = dribble(tmp_path, *TUNE_DL, "hydra.sweeper.n_trials=2", "hydra.sweeper.pruner=null", f"hydra.sweep.dir={out}")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    trials = load_study(out, "tune_dl").trials
+    assert [t.state.name for t in trials] == ["COMPLETE", "COMPLETE"]
+    assert all(sorted(t.intermediate_values) == [1, 2, 3] for t in trials)  # reported after every run
+    for t in trials:
+        record = json.loads((out / str(t.number) / "job.json").read_text())
+        assert "pruned_after_runs" not in record and len(record["scores"]) == 3
+        assert record["objective"] == pytest.approx(t.value)
+
+
+def test_the_search_space_in_hydras_grammar():
+    d = pytest.importorskip("optuna.distributions")
+    from dribble.optuna_sweeper import search_space
+
+    space, fixed = search_space({"a": "interval(0.1, 0.9)", "b": "int(interval(1, 5))", "c": "tag(log, interval(1e-3, 1.0))",
+                                 "d": "range(2, 10, 3)", "e": "choice(x, y)"}, ["runs=3", "a=interval(0.2, 0.3)"])
+    assert space["a"] == d.FloatDistribution(0.2, 0.3)  # the command line's sweep wins
+    assert space["b"] == d.IntDistribution(1, 5)
+    assert space["c"] == d.FloatDistribution(1e-3, 1.0, log=True)
+    assert space["d"] == d.IntDistribution(2, 8, step=3)
+    assert space["e"] == d.CategoricalDistribution(["x", "y"])
+    assert fixed == ["runs=3"]
+
+
+@pytest.mark.parametrize("params, key", [({"learner.alpha": "0.5"}, "hydra.sweeper.params.learner.alpha"),
+                                         ({"learner.alpha": "range(1.5, 0.5)"}, "hydra.sweeper.params.learner.alpha")])
+def test_a_search_space_that_is_no_sweep_is_refused_by_key(params, key):
+    pytest.importorskip("optuna")
+    from dribble.optuna_sweeper import search_space
+
+    with pytest.raises(ConfigError, match=key):
+        search_space(params, [])
+
+
+def test_a_bad_direction_is_refused_by_key():
+    from dribble.optuna_sweeper import StudySweeper
+
+    with pytest.raises(ConfigError, match="hydra.sweeper.direction.*minimize or maximize"):
+        StudySweeper(direction="down")

@@ -3,7 +3,7 @@
 # Groups (each option is a registered plugin; `dribble-plugins` lists them with their fields):
 #   simulator, learner, q_init, transfer, source, profile (original | paper), logger (none | csv | tensorboard |
 #   mlflow | wandb), method (a method of the paper: dl_zeros, nash_optimistic, ...), experiment (a sweep of the
-#   paper: exp1_dl, ..., table2, paper; tune_slow_source, an Optuna search).
+#   paper: exp1_dl, ..., table2, paper; tune_slow_source and tune_dl, Optuna searches: hydra/sweeper=optuna_study).
 defaults:
   - dribble_schema
   - _self_
