@@ -43,13 +43,20 @@ def _single_threaded() -> None:
     ``--export=ALL``) start from the launching process's environment and inherit them. A worker
     may import numba before its job starts (unpickling the job imports the plugins), so the job
     also sets numba's thread count at run time. A value the user exported wins.
-    """
-    for var in THREAD_VARS:
-        os.environ.setdefault(var, "1")
-    if "numba" in sys.modules:
-        import numba
 
-        numba.set_num_threads(min(int(os.environ["NUMBA_NUM_THREADS"]), numba.config.NUMBA_NUM_THREADS))
+    A worker that imported numba without the variable (a Ray worker: its environment is its node's
+    ``ray start``, not the launching process's) sized numba's pool from its CPUs; the variable is then
+    left unset, as numba re-reads it at each compilation and refuses a new value once the pool has
+    started ("Cannot set NUMBA_NUM_THREADS ... once the threads have been launched"): the job uses one
+    thread of that pool.
+    """
+    numba = sys.modules.get("numba")
+    for var in THREAD_VARS:
+        if not (var == "NUMBA_NUM_THREADS" and numba is not None):
+            os.environ.setdefault(var, "1")
+    if numba is not None:
+        wanted = int(os.environ.get("NUMBA_NUM_THREADS", "1"))
+        numba.set_num_threads(min(wanted, numba.config.NUMBA_NUM_THREADS))
 
 
 def _log_threads() -> None:

@@ -179,6 +179,25 @@ def test_every_worker_runs_single_threaded(sweeps, name):
         assert env.split() == [f"{v}=1" for v in THREAD_VARS]
 
 
+NUMBA_FIRST = """
+import numba  # before the job, without NUMBA_NUM_THREADS: its pool sized from the CPUs
+from dribble.app import _single_threaded
+_single_threaded()
+print(numba.njit(lambda x: x + 1)(1), numba.get_num_threads())  # a compilation after it
+"""
+
+
+def test_a_worker_that_imported_numba_without_the_variable_compiles_on_one_thread():
+    """A Ray worker's environment is its node's, not the launching process's: numba is imported there
+    before the job, without NUMBA_NUM_THREADS. The job runs numba on one thread, and its compilations do
+    not fail ("Cannot set NUMBA_NUM_THREADS to a different value once the threads have been launched":
+    numba re-reads the variable at each compilation)."""
+    out = subprocess.run([sys.executable, "-c", NUMBA_FIRST], env=unthreaded_env(), capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["2", "1"]
+
+
 @pytest.mark.slow
 def test_basic_launcher_reports_jobs_done_failed_and_remaining(sweeps):
     _, out = sweeps("basic")
