@@ -226,12 +226,13 @@ class SweepProgress(Callback):
     """
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
-        from . import joblib_launch
+        from . import joblib_launch, ray_launch
         from .watchdog import mark_launcher
 
         check_sweep(config)
         mark_launcher()  # before the launcher starts any worker
         joblib_launch.install()  # a joblib sweep survives the death of a worker
+        ray_launch.install()  # a Ray sweep connects to a running cluster
         self.launcher_pid, self.total = os.getpid(), sweep_size(config)
         self.done = self.failed = 0
 
