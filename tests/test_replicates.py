@@ -80,6 +80,14 @@ def _text_as_str(df: pd.DataFrame) -> pd.DataFrame:
     return df.astype({c: str for c in df.columns if not pd.api.types.is_numeric_dtype(df[c])})
 
 
+def assert_one_job_rows(pooled: pd.DataFrame, one: pd.DataFrame) -> None:
+    """A sharded configuration's collected rows are the unsharded job's row for row, every number bit for
+    bit, but for the collection's ``job``, ``configuration`` and ``shard`` columns."""
+    rows = pooled.drop(columns=["job", "configuration", "shard"]).reset_index(drop=True)
+    assert list(rows.columns) == list(one.columns)
+    pd.testing.assert_frame_equal(_text_as_str(rows), _text_as_str(one))
+
+
 @pytest.fixture(scope="module")
 def sweeps(tmp_path_factory):
     root = tmp_path_factory.mktemp("replicates")
@@ -105,10 +113,8 @@ def test_a_seed_and_shard_sweep_is_one_configuration_of_all_its_runs(sweeps):
 @pytest.mark.slow
 def test_a_sharded_configuration_collects_as_one_job_of_all_its_runs(sweeps):
     episodes = pd.read_parquet(sweeps / "sweep" / "episodes.parquet")
-    seed0 = episodes[episodes["seed"] == 0].drop(columns=["job", "configuration", "shard"]).reset_index(drop=True)
     one = pd.read_parquet(sweeps / "one" / "episodes.parquet")
-    assert list(seed0.columns) == list(one.columns)
-    pd.testing.assert_frame_equal(_text_as_str(seed0), _text_as_str(one))  # every number bit for bit
+    assert_one_job_rows(episodes[episodes["seed"] == 0], one)
     assert (one["phase"] == "test").sum() == 4 * 8
 
 
