@@ -11,6 +11,8 @@ Per run, the same rules on each run's own smoothed curves with the t_max the mea
 """
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,13 +26,31 @@ from .settings import Settings
 
 def _smoothed(rows: np.ndarray, settings: Settings) -> np.ndarray:
     """Rows (curves) smoothed by the report's smoother; a moving average keeps full windows only
-    (the first ``smooth - 1`` episodes are NaN), so no crossing is read off a few noisy episodes."""
+    (the first ``smooth - 1`` episodes are NaN), so no crossing is read off a few noisy episodes.
+
+    Configurations that differ only where no number can (in the original profile, Q_INIT shifts a
+    table and changes no choice: DL, CoSh and NASh each give the same runs under their three
+    initializations) hand in the same rows one after the other, so the last few results are kept by
+    the rows' content and handed out again (a copy), not smoothed again."""
+    key = (hashlib.blake2b(np.ascontiguousarray(rows).tobytes(), digest_size=16).digest(), rows.shape,
+           rows.dtype.str, settings.smoother, settings.span, settings.smooth)
+    if key in _SMOOTHED:
+        _SMOOTHED.move_to_end(key)
+        return _SMOOTHED[key].copy()
     if settings.smoother == "rloess":
-        return rloess(rows, settings.span)
-    out = np.full(rows.shape, np.nan)
-    w = max(1, min(settings.smooth, rows.shape[-1]))
-    out[..., w - 1:] = th.smooth_rows(rows, w)
+        out = rloess(rows, settings.span)
+    else:
+        out = np.full(rows.shape, np.nan)
+        w = max(1, min(settings.smooth, rows.shape[-1]))
+        out[..., w - 1:] = th.smooth_rows(rows, w)
+    _SMOOTHED[key] = out.copy()
+    while len(_SMOOTHED) > SMOOTHED_KEPT:
+        _SMOOTHED.popitem(last=False)
     return out
+
+
+SMOOTHED_KEPT = 4  # results of _smoothed kept: a configuration's two per-run curves, and the one before's
+_SMOOTHED: OrderedDict = OrderedDict()
 
 
 def smoothed_mean(c: Configuration, column: str, settings: Settings) -> np.ndarray:
