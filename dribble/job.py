@@ -53,7 +53,9 @@ class Job:
         self.evaluation = Evaluation(cfg, self.plugins, self.method) if cfg.evaluate.enabled else None
         self.training = Training(cfg, self.plugins, self.fast, self.method, self.dir)
         check_objective(cfg, self.plugins)
-        self.trial = TrialReport.for_job(cfg)  # a trial of hydra/sweeper=optuna_study: reported to, maybe pruned
+        # a trial of hydra/sweeper=optuna_study that trains: reported to after each run, maybe pruned
+        learns = self.given is None and self.plugins.learner.trains()
+        self.trial = TrialReport.for_job(cfg) if learns else TrialReport()
         self.pruned_after: int | None = None
         from .loggers import TimedLogger
 
@@ -110,7 +112,7 @@ class Job:
         if self.evaluation is not None and not test_all and self.cfg.objective.name == "table2_row":
             return False
         value = objective(self.cfg, self.plugins, self.table.rows(self.table.parts + tests), best_run(scores))
-        return self.trial.after_run(value, len(scores))
+        return self.trial.after_run(value, len(scores), len(job_runs(self.cfg)) - len(scores))
 
     def train_part(self, run: int) -> float:
         """Run ``run`` trained into the table and logged; its score by the paper's best-run rule."""

@@ -57,6 +57,8 @@ def check_complete(cfg: DictConfig, job_dir: Path) -> tuple[dict | None, str]:
         return None, f"{path} is not a job record"
     if record.get("status") != "ok":
         return None, "its earlier run did not finish ok"
+    if record.get("pruned_after_runs") is not None:  # a study's trial stopped early: not all its runs
+        return None, f"its earlier run was a trial pruned after {record['pruned_after_runs']} runs"
     now = fingerprint(cfg)
     found = record.get("fingerprint", {}).get("digest") if isinstance(record.get("fingerprint"), dict) else None
     if found != now["digest"]:

@@ -6,11 +6,14 @@ trial's number); the sweeper asks ``n_jobs`` trials at a time, launches them thr
 launcher (basic, joblib, submitit, ...) and tells the study each job's objective (``objective.name``).
 
 - **Storage**: the study lives in ``storage`` (a database URL; default ``sqlite:///SWEEP_DIR/optuna.db``).
-  The same command again continues the same study up to ``n_trials`` finished trials; a trial a killed
-  sweep left running is marked failed and its parameters asked again first.
+  The same command again, into the same sweep folder, continues the same study up to ``n_trials``
+  finished trials (one sweeper at a time runs a study); a trial a killed sweep left running is told
+  from its job's record if the job finished, else failed as interrupted (not counted), its folder moved
+  aside to ``N.interrupted``, and its parameters asked again first.
 - **Pruning**: a job of a learning configuration reports its objective over the runs trained so far
   after each run (:class:`dribble.trial_report.TrialReport`, step = runs done); when the ``pruner`` says
-  so, it trains no more runs and ends as a pruned trial (its table holds the runs it trained).
+  so while runs are left, it trains no more and ends as a pruned trial (its table holds the runs it
+  trained; its folder is not a complete job for ``resume``).
 - **Search space**: ``params`` (or sweeps on the command line) in Hydra's override grammar:
   ``interval(a, b)`` (a float; ``int(interval(a, b))`` an integer; ``tag(log, interval(a, b))`` on a log
   scale), ``range(a, b[, step])`` and ``choice(x, y, ...)``.
@@ -34,18 +37,11 @@ from hydra.types import HydraContext, TaskFunction
 from omegaconf import DictConfig, OmegaConf
 
 from .config import ConfigError
-from .trial_report import PRUNED_AFTER
+from .study_storage import INTERRUPTED, PRUNED_AFTER, masked, open_storage, storage_url, study_name
 
 log = logging.getLogger("dribble")
 
-# the class Hydra instantiates (a sweeper must be in the hydra_plugins namespace): StudySweeper, renamed
-SWEEPER = "hydra_plugins.dribble_optuna_sweeper.optuna_study_sweeper.OptunaStudySweeper"
 DIRECTIONS = ("minimize", "maximize")
-
-
-def storage_url(storage: str | None, sweep_dir: str | Path) -> str:
-    """The study's database: ``storage``, or a SQLite file in the sweep folder."""
-    return storage or f"sqlite:///{Path(sweep_dir).resolve() / 'optuna.db'}"
 
 
 def distribution(key: str, override: Override):
@@ -127,7 +123,8 @@ class StudySweeper(Sweeper):
         self.params = OmegaConf.to_container(params, resolve=True) if OmegaConf.is_config(params) else (params or {})
         self.config: DictConfig | None = None
         self.launcher = None
-        self.db = None  # the study's storage (optuna.storages.BaseStorage)
+        self.db = None  # the study's storage (optuna.storages.BaseStorage), at self.url
+        self.url = ""
 
     def setup(self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig) -> None:
         self.config = config
@@ -140,9 +137,10 @@ class StudySweeper(Sweeper):
         optuna.logging.set_verbosity(optuna.logging.WARNING)  # the sweeper logs each trial's line itself
         sweep_dir = Path(self.config.hydra.sweep.dir)
         sweep_dir.mkdir(parents=True, exist_ok=True)
-        self.db = optuna.storages.get_storage(storage_url(self.storage, sweep_dir))
+        self.url = storage_url(self.storage, sweep_dir, Path.cwd())
+        self.db = open_storage(self.url)
         return optuna.create_study(
-            study_name=self.study_name or str(self.config.get("experiment_name") or "dribble"),
+            study_name=study_name(self.study_name, self.config.get("experiment_name")),
             storage=self.db, direction=self.direction, load_if_exists=True,
             sampler=built(self.sampler_cfg), pruner=built(self.pruner_cfg) or optuna.pruners.NopPruner())
 
@@ -152,15 +150,15 @@ class StudySweeper(Sweeper):
         space, fixed = search_space(self.params, arguments)
         if not space:
             raise ConfigError("hydra.sweeper.params", self.params, "at least one swept key (interval, range or choice)")
+        objective = OmegaConf.select(self.config, "objective.name", default=None)
+        if objective is None:
+            raise ConfigError("objective.name", objective, "what each trial scores (table2_row or fitness)")
         sweep_dir = Path(self.config.hydra.sweep.dir)
         study = self.study()
         OmegaConf.save(self.config, sweep_dir / "multirun.yaml")
-        for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING, TrialState.WAITING)):
-            if t.state == TrialState.RUNNING:  # left by a sweep that was killed: asked again, first
-                study.tell(t.number, state=TrialState.FAIL, skip_if_finished=True)
-                study.enqueue_trial(t.params, skip_if_exists=False)
+        self.recover(study, sweep_dir)
         finished = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL)
-        done = len(study.get_trials(deepcopy=False, states=finished))
+        done = sum(1 for t in study.get_trials(deepcopy=False, states=finished) if not t.user_attrs.get(INTERRUPTED))
         if done:
             log.info(f"study {study.study_name}: {done} of {self.n_trials} trials finished before; going on")
             self.reseed(study, done)
@@ -177,6 +175,41 @@ class StudySweeper(Sweeper):
             done += len(trials)
         self.write_results(study, sweep_dir)
 
+    def recover(self, study, sweep_dir: Path) -> None:
+        """The trials a killed sweep left running (one sweeper at a time runs a study): one whose job
+        finished is told from its record; the others are failed, marked interrupted (they do not count
+        among the trials finished), their folders moved aside (``N.interrupted``), and their parameters
+        asked again first."""
+        from optuna.trial import TrialState
+
+        from .results import read_json
+
+        for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+            folder = sweep_dir / str(t.number)
+            try:
+                record = read_json(folder / "job.json")
+            except (OSError, ValueError):
+                record = None
+            value = record.get("objective") if isinstance(record, dict) and record.get("status") == "ok" else None
+            if isinstance(value, (int, float)) and math.isfinite(value):
+                pruned = record.get(PRUNED_AFTER) is not None
+                study.tell(t.number, None if pruned else float(value),
+                           state=TrialState.PRUNED if pruned else TrialState.COMPLETE)
+                log.info(f"trial {t.number}: its job had finished before the sweep was stopped; told from its record")
+                continue
+            self.db.set_trial_user_attr(self.trial_id(study, t.number), INTERRUPTED, True)
+            study.tell(t.number, state=TrialState.FAIL, skip_if_finished=True)
+            study.enqueue_trial(t.params, skip_if_exists=False)
+            if folder.exists():
+                aside, k = folder.with_name(f"{t.number}.interrupted"), 1
+                while aside.exists():
+                    aside, k = folder.with_name(f"{t.number}.interrupted.{k}"), k + 1
+                folder.rename(aside)
+            log.info(f"trial {t.number}: interrupted by a stopped sweep; its parameters are asked again")
+
+    def trial_id(self, study, number: int) -> int:
+        return self.db.get_trial_id_from_study_id_trial_number(self.db.get_study_id_from_name(study.study_name), number)
+
     def reseed(self, study, done: int) -> None:
         """A resumed study's sampler seeded with its seed + the trials finished: a sampler made again
         with the first seed would draw the first trials' values again (TPE's random start, for one)."""
@@ -188,8 +221,7 @@ class StudySweeper(Sweeper):
 
     def stored(self, study, trial):
         """The trial as the storage holds it now (what its job wrote; the sweeper's ``trial`` caches)."""
-        study_id = self.db.get_study_id_from_name(study.study_name)
-        return self.db.get_trial(self.db.get_trial_id_from_study_id_trial_number(study_id, trial.number))
+        return self.db.get_trial(self.trial_id(study, trial.number))
 
     def tell(self, study, trial, ret) -> None:
         from optuna.trial import TrialState
@@ -213,7 +245,7 @@ class StudySweeper(Sweeper):
         complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
         states = {s.name.lower(): len(study.get_trials(deepcopy=False, states=(s,)))
                   for s in (TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL)}
-        out: dict[str, Any] = {"name": study.study_name, "storage": storage_url(self.storage, sweep_dir),
+        out: dict[str, Any] = {"name": study.study_name, "storage": masked(self.url),
                                "direction": self.direction, "trials": states}
         if complete:
             best = study.best_trial

@@ -91,8 +91,62 @@ def test_a_trial_a_killed_sweep_left_running_is_asked_again(tmp_path):
     proc = dribble(tmp_path, *TUNE_SLOW, "hydra.sweeper.n_trials=2", f"hydra.sweep.dir={out}")
     assert proc.returncode == 0, proc.stderr[-3000:]
     trials = load_study(out, "tune_slow_source").trials
-    assert [t.state.name for t in trials] == ["FAIL", "COMPLETE"]
+    assert [t.state.name for t in trials] == ["FAIL", "COMPLETE", "COMPLETE"]  # the interrupted one does not count
     assert trials[1].params == left.params  # its parameters ran, as the next trial
+
+
+@pytest.mark.slow
+def test_a_resumed_study_runs_the_trials_a_killed_sweep_left_even_at_its_limit(tmp_path):
+    optuna = pytest.importorskip("optuna")
+    out = tmp_path / "study"
+    (out / "0").mkdir(parents=True)
+    (out / "0" / "episodes.parquet.tmp").write_text("a killed job's half-written file")
+    study = optuna.create_study(study_name="tune_slow_source", storage=f"sqlite:///{out / 'optuna.db'}")
+    left = study.ask({"source.k_rho": optuna.distributions.FloatDistribution(0.6, 1.4),
+                      "source.k_phi_theta": optuna.distributions.FloatDistribution(-0.6, 0.0)})
+    # n_trials=1: the interrupted trial does not count, so its parameters still run
+    proc = dribble(tmp_path, *TUNE_SLOW, "hydra.sweeper.n_trials=1", f"hydra.sweep.dir={out}")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    trials = load_study(out, "tune_slow_source").trials
+    assert [t.state.name for t in trials] == ["FAIL", "COMPLETE"] and trials[0].user_attrs["interrupted"]
+    assert trials[1].params == left.params
+    assert (out / "0.interrupted" / "episodes.parquet.tmp").exists() and not (out / "0").exists()
+    assert json.loads((out / "collection.json").read_text())["jobs"] == [1]  # the moved folder is no job
+
+
+def test_a_trial_whose_job_finished_before_the_kill_is_told_from_its_record(tmp_path):
+    optuna = pytest.importorskip("optuna")
+    from omegaconf import OmegaConf
+
+    from dribble.optuna_sweeper import StudySweeper
+    from dribble.study_storage import open_storage
+
+    url = f"sqlite:///{tmp_path / 'optuna.db'}"
+    study = optuna.create_study(study_name="s", storage=url)
+    space = {"x": optuna.distributions.FloatDistribution(0.0, 1.0)}
+    done, killed = study.ask(space), study.ask(space)
+    (tmp_path / "0").mkdir()
+    (tmp_path / "0" / "job.json").write_text(json.dumps({"status": "ok", "objective": 0.25}))
+    (tmp_path / "1").mkdir()
+    sweeper = StudySweeper()
+    sweeper.config, sweeper.db = OmegaConf.create({"hydra": {"sweeper": {}}}), open_storage(url)
+    sweeper.recover(study, tmp_path)
+    trials = study.trials
+    assert trials[0].state.name == "COMPLETE" and trials[0].value == 0.25
+    assert trials[1].state.name == "FAIL" and trials[1].user_attrs["interrupted"]
+    assert trials[2].state.name == "WAITING"  # asked again, next
+    assert trials[2].system_attrs["fixed_params"] == killed.params
+    assert (tmp_path / "1.interrupted").is_dir() and (tmp_path / "0").is_dir()
+
+
+@pytest.mark.slow
+def test_a_sweep_with_no_objective_is_refused_before_any_trial(tmp_path):
+    pytest.importorskip("optuna")
+    out = tmp_path / "study"
+    proc = dribble(tmp_path, *TUNE_SLOW, "objective.name=null", "hydra.sweeper.n_trials=2", f"hydra.sweep.dir={out}")
+    assert proc.returncode != 0
+    assert "objective.name" in proc.stderr and "table2_row or fitness" in proc.stderr
+    assert not list(out.glob("[0-9]*"))
 
 
 @pytest.mark.slow
@@ -116,13 +170,35 @@ def test_a_learning_trial_is_pruned_between_runs(tmp_path):
     assert yaml.safe_load((out / "optimization_results.yaml").read_text())["trials"]["pruned"] == 2
     assert pd.read_csv(out / "study.csv")["pruned_after_runs"].tolist() == [2, 2]
     assert "| 2 runs |" in (out / "study.md").read_text() and "## Best trial" not in (out / "study.md").read_text()
+    # the same folder under another study with no pruner: a pruned job is no complete job, it is redone
+    proc = dribble(tmp_path, *TUNE_DL, "hydra.sweeper.n_trials=2", f"hydra.sweep.dir={out}", "hydra.sweeper.pruner=null",
+                   "hydra.sweeper.study_name=again")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    again = load_study(out, "again").trials
+    assert [t.state.name for t in again] == ["COMPLETE", "COMPLETE"]
+    assert all(sorted(t.intermediate_values) == [1, 2, 3] for t in again)
+
+
+@pytest.mark.slow
+def test_the_pruner_is_not_asked_after_the_last_run(tmp_path):
+    pytest.importorskip("optuna")
+    out = tmp_path / "study"
+    # a pruner that would stop every trial from its second run; with two runs there is nothing left to stop
+    proc = dribble(tmp_path, *TUNE_DL, "runs=2", "hydra.sweeper.n_trials=1", f"hydra.sweep.dir={out}",
+                   "hydra.sweeper.pruner._target_=optuna.pruners.ThresholdPruner", "~hydra.sweeper.pruner.n_startup_trials",
+                   "+hydra.sweeper.pruner.upper=0.0", "hydra.sweeper.pruner.n_warmup_steps=2")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    (trial,) = load_study(out, "tune_dl").trials
+    assert trial.state.name == "COMPLETE" and sorted(trial.intermediate_values) == [1, 2]
 
 
 @pytest.mark.slow
 def test_without_a_pruner_a_learning_trial_trains_every_run(tmp_path):
     pytest.importorskip("optuna")
     out = tmp_path / "study"
-    proc = dribble(tmp_path, *TUNE_DL, "hydra.sweeper.n_trials=2", "hydra.sweeper.pruner=null", f"hydra.sweep.dir={out}")
+    # a relative sweep folder and jobs run inside their own folders: they still find the study's database
+    proc = dribble(tmp_path, *TUNE_DL, "hydra.sweeper.n_trials=2", "hydra.sweeper.pruner=null", "hydra.sweep.dir=study",
+                   "hydra.job.chdir=true")
     assert proc.returncode == 0, proc.stderr[-3000:]
     trials = load_study(out, "tune_dl").trials
     assert [t.state.name for t in trials] == ["COMPLETE", "COMPLETE"]

@@ -3,7 +3,8 @@
 # hydra/sweeper=optuna_study, dribble.optuna_sweeper): each trial is the slow source's test protocol (100
 # episodes at NOISE 0.15, window 70..100), scored by its distance from the row,
 # |t_DP - 93.38| / 93.38 + |%t_FS - 0.56| / 100.
-# The sweep folder gets optuna.db (the study: the same command again continues it), optimization_results.yaml
+# The sweep folder gets optuna.db (the study: the same command into the same hydra.sweep.dir continues it),
+# optimization_results.yaml
 # (the best trial), study.csv and study.md (every trial with its gains and score, the best one's row beside
 # Table 2's) and the collected tables.
 #   pip install 'dribble-rl[optuna]'; dribble experiment=tune_slow_source
