@@ -81,21 +81,6 @@ def test_the_same_command_again_continues_the_study(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_trial_a_killed_sweep_left_running_is_asked_again(tmp_path):
-    optuna = pytest.importorskip("optuna")
-    out = tmp_path / "study"
-    out.mkdir()
-    study = optuna.create_study(study_name="tune_slow_source", storage=f"sqlite:///{out / 'optuna.db'}")
-    left = study.ask({"source.k_rho": optuna.distributions.FloatDistribution(0.6, 1.4),
-                      "source.k_phi_theta": optuna.distributions.FloatDistribution(-0.6, 0.0)})
-    proc = dribble(tmp_path, *TUNE_SLOW, "hydra.sweeper.n_trials=2", f"hydra.sweep.dir={out}")
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    trials = load_study(out, "tune_slow_source").trials
-    assert [t.state.name for t in trials] == ["FAIL", "COMPLETE", "COMPLETE"]  # the interrupted one does not count
-    assert trials[1].params == left.params  # its parameters ran, as the next trial
-
-
-@pytest.mark.slow
 def test_a_resumed_study_runs_the_trials_a_killed_sweep_left_even_at_its_limit(tmp_path):
     optuna = pytest.importorskip("optuna")
     out = tmp_path / "study"
@@ -124,7 +109,8 @@ def test_a_trial_whose_job_finished_before_the_kill_is_told_from_its_record(tmp_
     url = f"sqlite:///{tmp_path / 'optuna.db'}"
     study = optuna.create_study(study_name="s", storage=url)
     space = {"x": optuna.distributions.FloatDistribution(0.0, 1.0)}
-    done, killed = study.ask(space), study.ask(space)
+    study.ask(space)  # trial 0: its job finished before the kill
+    killed = study.ask(space)  # trial 1: its job did not
     (tmp_path / "0").mkdir()
     (tmp_path / "0" / "job.json").write_text(json.dumps({"status": "ok", "objective": 0.25}))
     (tmp_path / "1").mkdir()
