@@ -161,7 +161,8 @@ class StudySweeper(Sweeper):
         done = sum(1 for t in study.get_trials(deepcopy=False, states=finished) if not t.user_attrs.get(INTERRUPTED))
         if done:
             log.info(f"study {study.study_name}: {done} of {self.n_trials} trials finished before; going on")
-            self.reseed(study, done)
+        if study.get_trials(deepcopy=False):  # interrupted ones too: their values must not be drawn again
+            self.reseed(study, len(study.get_trials(deepcopy=False)))
         while done < self.n_trials:
             trials = [study.ask(space) for _ in range(min(self.n_jobs, self.n_trials - done))]
             batch = [tuple(fixed + [f"{k}={override_value(v)}" for k, v in t.params.items()]) for t in trials]
@@ -210,14 +211,14 @@ class StudySweeper(Sweeper):
     def trial_id(self, study, number: int) -> int:
         return self.db.get_trial_id_from_study_id_trial_number(self.db.get_study_id_from_name(study.study_name), number)
 
-    def reseed(self, study, done: int) -> None:
-        """A resumed study's sampler seeded with its seed + the trials finished: a sampler made again
+    def reseed(self, study, trials: int) -> None:
+        """A resumed study's sampler seeded with its seed + the trials it holds: a sampler made again
         with the first seed would draw the first trials' values again (TPE's random start, for one)."""
         node = self.config.hydra.sweeper.get("sampler")
         if OmegaConf.is_config(node) and node.get("seed") is not None:
             from hydra.utils import instantiate
 
-            study.sampler = instantiate(node, seed=int(node.seed) + done)
+            study.sampler = instantiate(node, seed=int(node.seed) + trials)
 
     def stored(self, study, trial):
         """The trial as the storage holds it now (what its job wrote; the sweeper's ``trial`` caches)."""
