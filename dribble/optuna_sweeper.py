@@ -37,7 +37,7 @@ from hydra.types import HydraContext, TaskFunction
 from omegaconf import DictConfig, OmegaConf
 
 from .config import ConfigError
-from .study_storage import INTERRUPTED, PRUNED_AFTER, masked, open_storage, storage_url, study_name
+from .study_storage import INTERRUPTED, PRUNED_AFTER, built, masked, open_storage, pruner, storage_url, study_name
 
 log = logging.getLogger("dribble")
 
@@ -87,16 +87,6 @@ def search_space(params: dict[str, Any], arguments: list[str]) -> tuple[dict[str
     return space, fixed
 
 
-def built(node: Any) -> Any:
-    """A sampler or pruner: Hydra builds the sweeper's nested ``_target_`` nodes itself (a config when
-    the sweeper is made some other way)."""
-    if node is None or not (OmegaConf.is_config(node) or isinstance(node, dict)):
-        return node
-    from hydra.utils import instantiate
-
-    return instantiate(node)
-
-
 def override_value(value: Any) -> str:
     """A sampled value as an override's value (floats at full precision, so a trial's config is its params)."""
     if isinstance(value, float):
@@ -142,7 +132,7 @@ class StudySweeper(Sweeper):
         return optuna.create_study(
             study_name=study_name(self.study_name, self.config.get("experiment_name")),
             storage=self.db, direction=self.direction, load_if_exists=True,
-            sampler=built(self.sampler_cfg), pruner=built(self.pruner_cfg) or optuna.pruners.NopPruner())
+            sampler=built(self.sampler_cfg), pruner=pruner(self.pruner_cfg))
 
     def sweep(self, arguments: list[str]) -> None:
         from optuna.trial import TrialState

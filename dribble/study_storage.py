@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import Any
 
 # the class Hydra instantiates (a sweeper must be in the hydra_plugins namespace): optuna_sweeper.StudySweeper
 SWEEPER = "hydra_plugins.dribble_optuna_sweeper.optuna_study_sweeper.OptunaStudySweeper"
@@ -40,3 +41,22 @@ def masked(url: str) -> str:
 
 def study_name(configured: str | None, experiment_name: str | None) -> str:
     return configured or str(experiment_name or "dribble")
+
+
+def built(node: Any) -> Any:
+    """A sampler or pruner from its config; Hydra builds the sweeper's nested ``_target_`` nodes itself, so
+    the sweeper may be handed the object already (returned as it is)."""
+    from omegaconf import OmegaConf
+
+    if node is None or not (OmegaConf.is_config(node) or isinstance(node, dict)):
+        return node
+    from hydra.utils import instantiate
+
+    return instantiate(node)
+
+
+def pruner(node: Any):
+    """The study's pruner, as the sweeper and each job build it from ``hydra.sweeper.pruner`` (null: none)."""
+    import optuna
+
+    return built(node) or optuna.pruners.NopPruner()

@@ -15,7 +15,7 @@ from typing import Any
 
 from omegaconf import DictConfig
 
-from .study_storage import PRUNED_AFTER, SWEEPER, open_storage, storage_url, study_name
+from .study_storage import PRUNED_AFTER, SWEEPER, open_storage, pruner, storage_url, study_name
 
 log = logging.getLogger("dribble")
 
@@ -41,12 +41,10 @@ class TrialReport:
         if sweeper.get("_target_") != SWEEPER or hc.job.get("num") is None:
             return cls()
         import optuna
-        from hydra.utils import instantiate
 
         storage = open_storage(storage_url(sweeper.get("storage"), hc.sweep.dir, hc.runtime.cwd))
         name = study_name(sweeper.get("study_name"), cfg.get("experiment_name"))
-        pruner = instantiate(sweeper.pruner) if sweeper.get("pruner") else optuna.pruners.NopPruner()
-        study = optuna.load_study(study_name=name, storage=storage, pruner=pruner)
+        study = optuna.load_study(study_name=name, storage=storage, pruner=pruner(sweeper.get("pruner")))
         trial_id = storage.get_trial_id_from_study_id_trial_number(storage.get_study_id_from_name(name), int(hc.job.num))
         return cls(optuna.trial.Trial(study, trial_id))
 
