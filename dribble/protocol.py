@@ -99,6 +99,11 @@ def record_step(out, e, r, fault):
         out[e, FAULTS] += 1.0
 
 
+def buffers() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fresh observation, reward and speed buffers for :func:`run_episodes_in`."""
+    return np.zeros(3), np.zeros(3), np.zeros(3)
+
+
 @register_jitable
 def run_episodes(world, world_rng, agents, agent_rng, eps, beta, learn, out):
     """Run ``len(eps)`` episodes; their statistics (:data:`STATS`) into ``out`` (n, N_STATS).
@@ -106,9 +111,13 @@ def run_episodes(world, world_rng, agents, agent_rng, eps, beta, learn, out):
     Returns the number of episodes completed: fewer when an agent's update went non-finite, that
     episode's row then ending at the step where it did, with ``bad_agent`` set.
     """
-    obs = np.zeros(3)
-    r = np.zeros(3)
-    speeds = np.zeros(3)
+    return run_episodes_in(world, world_rng, agents, agent_rng, eps, beta, learn, out, np.zeros(3), np.zeros(3),
+                           np.zeros(3))
+
+
+@register_jitable(_nrt=False)
+def run_episodes_in(world, world_rng, agents, agent_rng, eps, beta, learn, out, obs, r, speeds):
+    """:func:`run_episodes` on the caller's observation, reward and speed buffers (no allocation)."""
     for e in range(len(eps)):
         for c in range(N_STATS):
             out[e, c] = 0.0

@@ -52,7 +52,8 @@ def entry_point(dispatcher, args, plugins=None):
 def compile_episodes(run_chunk, world, world_rng, agents, plugins) -> None:
     """Compile (or load) a learner's whole-episode kernel ``run_chunk`` for these records now."""
     eps, out = np.zeros(1), np.zeros((1, protocol.N_STATS))
-    entry_point(run_chunk, (world, world_rng, agents, np.random.default_rng(0), eps, eps, True, out), plugins)
+    entry_point(run_chunk, (world, world_rng, agents, np.random.default_rng(0), eps, eps, True, out, *protocol.buffers()),
+                plugins)
 
 
 def refusal(kind: str, plugin) -> ConfigError | None:

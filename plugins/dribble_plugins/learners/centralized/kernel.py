@@ -121,7 +121,7 @@ def _end(A, obs, r, terminated, eps, beta, learn, rng):
 
 
 @cached
-@njit(cache=True)
-def run_chunk(world, world_rng, agents, agent_rng, eps, beta, learn_, out):
-    """Whole episodes on a compiled world (``dribble.protocol.run_episodes``)."""
-    return protocol.run_episodes(world, world_rng, agents, agent_rng, eps, beta, learn_, out)
+@njit(cache=True, _nrt=False)
+def run_chunk(world, world_rng, agents, agent_rng, eps, beta, learn_, out, obs, r, speeds):
+    """Whole episodes on a compiled world (``dribble.protocol.run_episodes_in``, on ``protocol.buffers()``)."""
+    return protocol.run_episodes_in(world, world_rng, agents, agent_rng, eps, beta, learn_, out, obs, r, speeds)

@@ -237,5 +237,5 @@ class CompiledCentralized:
         out = np.zeros((len(eps), protocol.N_STATS))
         done = kernel.run_chunk(S.kernel_spec(), S.np_random, self.agents(), agent_rng,
                                 np.ascontiguousarray(eps, dtype=np.float64), np.ascontiguousarray(beta, dtype=np.float64),
-                                bool(learn), out)
+                                bool(learn), out, *protocol.buffers())
         return out[: done + (1 if done < len(eps) else 0)]

@@ -9,7 +9,15 @@ function that takes arrays and calls anything that can fail counts a reference t
 on entry and drops it on return (numba prunes such pairs only in functions that call nothing),
 and a record of some twenty arrays passed down three calls deep made that most of a step's
 time. These functions allocate nothing (numba refuses to compile an allocation there) and only
-borrow arrays their caller holds for the whole call.
+borrow arrays their caller holds for the whole call. ``run_chunk`` itself is compiled so too, on
+buffers its caller allocates (``protocol.run_episodes_in``).
+
+The hooks are inlined into the episode loop, and the step's ``choose`` and ``update`` into the step
+(numba's IR inlining, ``inline="always"``). A call boundary there passed the record's arrays,
+some two hundred machine words, on every call, and kept them alive across the whole loop: inlined,
+a step costs about a third less (``python -m dribble.bench``), with the same operations in the
+same order, so the same numbers. ``begin`` and ``end``, once an episode, call their out-of-line
+copies, which keeps the kernel's compilation about 10 s shorter than inlining those too.
 
 The reference path (``learner.DecentralizedLearner``'s Python methods) makes the same choices
 with the same ``register_jitable`` feature, selection and source functions and the same random
@@ -17,6 +25,8 @@ draws in the same order; its traces are dense, these sparse, with the same cutof
 both paths are bit-identical (``tests/test_fast_path.py``). Compilation is cached on disk.
 """
 from __future__ import annotations
+
+import types
 
 import numpy as np
 from numba import njit
@@ -105,9 +115,20 @@ def update(W, drivers, p, traces, r, bootstrap, acts, fidx, fval, fk, acts2, q):
     return 0
 
 
+def _inlined_twin(fn):
+    """``fn`` again under another name, compiled into the function that calls it (numba's IR inlining):
+    one source, called out of line where it is rare and inlined where it is hot."""
+    twin = types.FunctionType(fn.__code__, fn.__globals__, f"{fn.__name__}_inlined", fn.__defaults__, fn.__closure__)
+    return register_jitable(_nrt=False, inline="always")(twin)
+
+
+choose_inlined = _inlined_twin(choose)
+update_inlined = _inlined_twin(update)
+
+
 # -- the protocol's hooks ----------------------------------------------------------------------
 # The hooks are the overloads' implementations themselves (no wrapper to pass the record through);
-# each unpacks the record once, into ``choose`` and ``update``.
+# each unpacks the record once, into ``choose`` and ``update`` (``step``: their inlined twins).
 
 @register_jitable(_nrt=False)
 def begin(A, obs, eps, beta, learn, rng, speeds):
@@ -129,12 +150,12 @@ def begin(A, obs, eps, beta, learn, rng, speeds):
 def step(A, obs, r, eps, beta, learn, rng, speeds):
     cur = A.slot[0]
     nxt = 1 - cur
-    choose(A.features, A.W, A.sarsa, A.traces, A.grids, A.n_actions, A.lo, A.hi, A.step, A.drivers, A.rho_only, A.use_source,
-           A.transfer, A.source, obs, eps, beta, False, rng, A.acts[nxt], A.speeds[nxt], A.fidx[nxt], A.fval[nxt],
-           A.fk[nxt], A.q, A.work)
+    choose_inlined(A.features, A.W, A.sarsa, A.traces, A.grids, A.n_actions, A.lo, A.hi, A.step, A.drivers, A.rho_only,
+                   A.use_source, A.transfer, A.source, obs, eps, beta, False, rng, A.acts[nxt], A.speeds[nxt],
+                   A.fidx[nxt], A.fval[nxt], A.fk[nxt], A.q, A.work)
     if learn:
-        bad = update(A.W, A.drivers, A.sarsa, A.traces, r, True, A.acts[cur], A.fidx[cur], A.fval[cur], A.fk[cur],
-                     A.acts[nxt], A.q)
+        bad = update_inlined(A.W, A.drivers, A.sarsa, A.traces, r, True, A.acts[cur], A.fidx[cur], A.fval[cur],
+                             A.fk[cur], A.acts[nxt], A.q)
         if bad != 0:
             return bad
     A.slot[0] = nxt
@@ -158,19 +179,19 @@ def end(A, obs, r, terminated, eps, beta, learn, rng):
                   A.fk[cur], A.acts[nxt], A.q)
 
 
-@overload(protocol.agents_begin, jit_options={'_nrt': False})
+@overload(protocol.agents_begin, jit_options={'_nrt': False}, inline='always')
 def _begin(A, obs, eps, beta, learn, rng, speeds):
     if protocol.is_record(A, Agents):
         return begin
 
 
-@overload(protocol.agents_step, jit_options={'_nrt': False})
+@overload(protocol.agents_step, jit_options={'_nrt': False}, inline='always')
 def _step(A, obs, r, eps, beta, learn, rng, speeds):
     if protocol.is_record(A, Agents):
         return step
 
 
-@overload(protocol.agents_end, jit_options={'_nrt': False})
+@overload(protocol.agents_end, jit_options={'_nrt': False}, inline='always')
 def _end(A, obs, r, terminated, eps, beta, learn, rng):
     if protocol.is_record(A, Agents):
         return end
@@ -179,10 +200,10 @@ def _end(A, obs, r, terminated, eps, beta, learn, rng):
 # -- compiled entry points -----------------------------------------------------------------------
 
 @cached
-@njit(cache=True)
-def run_chunk(world, world_rng, agents, agent_rng, eps, beta, learn_, out):
+@njit(cache=True, _nrt=False)
+def run_chunk(world, world_rng, agents, agent_rng, eps, beta, learn_, out, obs, r, speeds):
     """Whole episodes on a compiled world (``dribble.protocol.run_episodes``)."""
-    return protocol.run_episodes(world, world_rng, agents, agent_rng, eps, beta, learn_, out)
+    return protocol.run_episodes_in(world, world_rng, agents, agent_rng, eps, beta, learn_, out, obs, r, speeds)
 
 
 @cached

@@ -322,7 +322,7 @@ class CompiledTrainer:
         out = np.zeros((len(eps), protocol.N_STATS))
         done = kernel.run_chunk(S.kernel_spec(), S.np_random, self.agents(learn), agent_rng,
                                 np.ascontiguousarray(eps, dtype=np.float64), np.ascontiguousarray(beta, dtype=np.float64),
-                                bool(learn), out)
+                                bool(learn), out, *protocol.buffers())
         return out[: done + (1 if done < len(eps) else 0)]
 
 
