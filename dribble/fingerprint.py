@@ -19,6 +19,7 @@ from __future__ import annotations
 import ast
 import functools
 import hashlib
+import importlib.machinery
 import importlib.util
 import sys
 import sysconfig
@@ -78,6 +79,7 @@ def _distributions() -> dict[str, list[str]]:
     return metadata.packages_distributions()
 
 
+@functools.lru_cache(maxsize=None)
 def _version(top: str) -> str | None:
     for dist in _distributions().get(top, []):
         try:
@@ -88,10 +90,28 @@ def _version(top: str) -> str | None:
 
 
 # -- a job's fingerprint: the modules it imports ------------------------------------------------------
+def _spec(name: str):
+    """The spec of module ``name`` without importing anything: ``importlib.util.find_spec`` imports the
+    parent packages of a name that is not imported yet (and a name ``from m import x`` gives, ``m.x``,
+    can make it import ``m``), which can cost a job an optional library and most of a second."""
+    module = sys.modules.get(name)
+    if module is not None:
+        return getattr(module, "__spec__", None)
+    parent, _, last = name.rpartition(".")
+    if parent:
+        parent_spec = _spec(parent)
+        if parent_spec is None or not parent_spec.submodule_search_locations:
+            return None  # not a package: ``name`` is an attribute of a module, or nothing
+        path = list(parent_spec.submodule_search_locations)
+    else:
+        path = None
+    return importlib.machinery.PathFinder.find_spec(last, path)
+
+
 def _module_file(name: str) -> Path | None:
     """The source file of module ``name`` (a package's ``__init__.py``), or None."""
     try:
-        spec = importlib.util.find_spec(name)
+        spec = _spec(name)
     except (ImportError, ValueError, AttributeError):
         return None
     if spec is None or not spec.origin or not spec.origin.endswith(".py"):
@@ -227,3 +247,4 @@ def clear_cache() -> None:
     modules_fingerprint.cache_clear()
     _own.cache_clear()
     _distributions.cache_clear()
+    _version.cache_clear()
