@@ -223,10 +223,17 @@ def table_writer(path: Path, prototype: pd.DataFrame, rows: int, meta: dict[str,
                                                       memory_pool=pa.system_memory_pool()))
         text_file = files.enter_context(atomic_writer(Path(path).with_suffix(".csv"))) if csv else None
 
-        def write(part: pd.DataFrame) -> None:
+        def write(part) -> None:
+            """Append ``part``: a frame, or an arrow table of the file's schema (``sweep_table``'s, no text copy)."""
             nonlocal written
-            for group in _row_groups(part, schema):
-                writer.write_table(group)  # the file's schema, with the header, is the writer's
+            if isinstance(part, pa.Table):
+                if text_file is not None or part.schema != schema.remove_metadata():
+                    raise ValueError(f"{path}: an arrow part must have the file's schema and no text copy")
+                groups = [part.replace_schema_metadata(schema.metadata)]
+            else:
+                groups = _row_groups(part, schema)
+            for group in groups:
+                writer.write_table(group, row_group_size=ROW_GROUP_ROWS)  # the file's schema, with the header, is the writer's
                 pa.default_memory_pool().release_unused()  # its allocator keeps freed pages: a row group's, over and over
             if text_file is not None:  # streamed in chunks: 100 runs of the paper are 800 MB of text
                 part.to_csv(text_file, index=False, header=written == 0, chunksize=CSV_CHUNK_ROWS)
@@ -322,6 +329,24 @@ def load_table(path: Path, categories: tuple[str, ...] = ()) -> pd.DataFrame:
     """A table written by :func:`save_table`, its page checksums and header checked. ``categories``: text
     columns read as categoricals (their categories sorted, as ``astype("category")`` makes them) without
     a Python string a row."""
+    table, wanted = _read_checked(path, categories)
+    try:
+        df = table.to_pandas()
+    except Exception as e:  # pandas' own metadata damaged
+        raise ResultFileError(f"{path}: corrupted table ({_why(e)})") from None
+    for c in wanted:
+        df[c] = df[c].cat.reorder_categories(sorted(df[c].cat.categories))
+    return df
+
+
+def load_arrow_table(path: Path):
+    """A table written by :func:`save_table` as arrow holds it, checked as :func:`load_table` checks it."""
+    return _read_checked(path, ())[0]
+
+
+def _read_checked(path: Path, categories: tuple[str, ...]):
+    """The arrow table at ``path``, its page checksums and header checked, the ``categories`` it reads as
+    dictionaries (those of them the file holds as text), and those columns' names."""
     import pyarrow.parquet as pq
 
     path = Path(path)
@@ -342,13 +367,7 @@ def load_table(path: Path, categories: tuple[str, ...] = ()) -> pd.DataFrame:
                                         or meta.get("schema_sha256") != _schema_digest(stored)):
         raise ResultFileError(f"{path}: corrupted table (its {table.num_rows} rows of {table.column_names} "
                               f"or their types differ from its header's {meta.get('rows')} rows of {meta.get('columns')})")
-    try:
-        df = table.to_pandas()
-    except Exception as e:  # pandas' own metadata damaged
-        raise ResultFileError(f"{path}: corrupted table ({_why(e)})") from None
-    for c in wanted:
-        df[c] = df[c].cat.reorder_categories(sorted(df[c].cat.categories))
-    return df
+    return table, wanted
 
 
 def pa_is_dictionary(arrow_type) -> bool:

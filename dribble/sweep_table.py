@@ -16,7 +16,7 @@ import pandas as pd
 
 from . import columns
 from .replicates import pooled_order
-from .results import load_table, table_writer
+from .results import _arrow_schema, load_arrow_table, load_table, table_writer
 
 
 @dataclass
@@ -99,14 +99,101 @@ def pooled_rows(tables: dict[int, JobTable], pools: dict[int, int]) -> tuple[dic
 def write_sweep_table(path: Path, tables: dict[int, JobTable], pools: dict[int, int],
                       swept: dict[str, dict[int, Any]], csv: bool = False) -> int:
     """The collected table at ``path`` (and its text copy beside it with ``csv``), a configuration at a time
-    (in the order of their first jobs); its rows."""
+    (in the order of their first jobs); its rows.
+
+    A configuration's rows go from its jobs' files to the table as arrow columns (:func:`arrow_part`), the
+    same values, types and categories the frames of :func:`job_rows` give, without them; the frames are
+    the way for a text copy, and for jobs whose columns differ."""
     jobs, pooled, rows = pooled_rows(tables, pools)
     prototype = concat_categories([job_rows(tables[j], pools[j], swept, head=True) for j in sorted(tables)])
     columns.check(prototype.columns, "sweep")
     with table_writer(path, prototype, rows, {"collected": True}, csv=csv, text=columns.CATEGORIES,
                       parts_differ=True) as write:
+        schema = _arrow_schema(prototype, columns.CATEGORIES, wide=True)
         for configuration, members in jobs.items():
-            part = concat_categories([job_rows(tables[j], configuration, swept) for j in members])
-            write(pooled_order(part, always=True) if pooled else part)
+            part = None if csv else arrow_part([tables[j] for j in members], configuration, swept, schema, pooled)
+            if part is None:
+                part = concat_categories([job_rows(tables[j], configuration, swept) for j in members])
+                part = pooled_order(part, always=True) if pooled else part
+            write(part)
             del part
     return rows
+
+
+def arrow_part(members: list[JobTable], configuration: int, swept: dict[str, dict[int, Any]], schema,
+               pooled: bool):
+    """One configuration's rows as an arrow table of the collected file's ``schema`` (without its metadata),
+    as :func:`job_rows`, :func:`concat_categories` and (``pooled``) :func:`pooled_order` make them; None
+    when the jobs' columns are not the file's (a column one job lacks, a type arrow will not cast)."""
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    read = [load_arrow_table(t.path) for t in members]
+    own = [f.name for f in schema if f.name not in ("job", "configuration") and f.name not in swept]
+    if any(name not in t.column_names for t in read for name in own):
+        return None
+    try:
+        cols = []
+        for f in schema:
+            parts = []
+            for t, member in zip(read, members):
+                n = t.num_rows
+                if f.name == "job":
+                    parts.append(pa.array(np.full(n, member.job, dtype=np.int64)))
+                elif f.name == "configuration":
+                    parts.append(pa.array(np.full(n, configuration, dtype=np.int64)))
+                elif f.name not in t.column_names:  # a swept value the job's rows do not hold
+                    value = swept[f.name].get(member.job)
+                    # taken n times (pa.repeat of a float is a Python loop)
+                    parts.append(pc.take(pa.array([value], type=f.type), pa.array(np.zeros(n, dtype=np.int32))))
+                else:
+                    parts.append(t.column(f.name))
+            if pa.types.is_dictionary(f.type):
+                cols.append(_as_categories(parts, f.type))
+            else:
+                cols.append(pa.chunked_array(_chunks(pc.cast(p, f.type) for p in parts), type=f.type))
+        part = pa.Table.from_arrays(cols, schema=schema.remove_metadata())  # the jobs' buffers, not copied
+    except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError, TypeError, ValueError):
+        return None
+    if pooled:
+        keys = pd.DataFrame({c: part.column(c).to_pandas() for c in ("job", "configuration", "phase", "seed", "run")})
+        order = pooled_order(keys.assign(row=np.arange(len(keys))), always=True)["row"].to_numpy()
+        part = part.take(pa.array(order))
+    return part
+
+
+def _chunks(columns) -> list:
+    """The arrays of arrow columns and chunked columns, in order (``pa.chunked_array`` would read a
+    chunked one as a sequence of Python values)."""
+    import pyarrow as pa
+
+    out = []
+    for c in columns:
+        out.extend(c.chunks if isinstance(c, pa.ChunkedArray) else [c])
+    return out
+
+
+def _as_categories(parts: list, type_):
+    """The jobs' columns of a text column as one dictionary column of ``type_``: each job's values as
+    :func:`job_rows` makes them categories (sorted; a column the file holds as a dictionary keeps its
+    order), their union in order of first appearance, as :func:`concat_categories` makes it."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    def categories(col) -> list:
+        col = col.combine_chunks() if isinstance(col, pa.ChunkedArray) else col
+        if pa.types.is_dictionary(col.type):  # its chunks' dictionaries unified, in order of appearance
+            return col.dictionary.to_pylist()
+        return sorted(v for v in pc.unique(col).to_pylist() if v is not None)
+
+    union = list(dict.fromkeys(v for p in parts for v in categories(p)))
+    dictionary = pa.array(union, type=type_.value_type)
+    chunks = []
+    for p in parts:
+        values = p.combine_chunks() if isinstance(p, pa.ChunkedArray) else p
+        if pa.types.is_dictionary(values.type):
+            values = values.dictionary_decode()
+        indices = pc.cast(pc.index_in(values, value_set=dictionary), type_.index_type)
+        chunks.append(pa.DictionaryArray.from_arrays(indices, dictionary))
+    return pa.chunked_array(chunks, type=type_)

@@ -69,8 +69,11 @@ def test_collect_csv_writes_the_text_table_and_a_later_collection_without_it_rem
     collect(copy, figures=False, csv=True)
     text = pd.read_csv(copy / "episodes.csv")
     assert len(text) == len(load_table(copy / "episodes.parquet")) and list(text.columns)[0] == "job"
+    # with a text copy the rows go through frames, without it as arrow columns: the same file, byte for byte
+    through_frames = (copy / "episodes.parquet").read_bytes()
     collect(copy, figures=False)
     assert not (copy / "episodes.csv").exists()  # no stale text table beside a newer parquet one
+    assert (copy / "episodes.parquet").read_bytes() == through_frames == (sweep / "episodes.parquet").read_bytes()
 
 
 @pytest.mark.slow

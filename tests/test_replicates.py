@@ -119,6 +119,18 @@ def test_a_sharded_configuration_collects_as_one_job_of_all_its_runs(sweeps):
 
 
 @pytest.mark.slow
+def test_a_pooled_table_through_frames_is_the_same_file_as_through_arrow(sweeps, tmp_path):
+    import shutil
+
+    from dribble.collect import collect
+
+    copy = tmp_path / "sweep"
+    shutil.copytree(sweeps / "sweep", copy)
+    collect(copy, figures=False, csv=True)  # a text copy: the rows go through frames
+    assert (copy / "episodes.parquet").read_bytes() == (sweeps / "sweep" / "episodes.parquet").read_bytes()
+
+
+@pytest.mark.slow
 def test_the_scaling_bench_checks_the_pooled_table_against_one_job():
     from dribble.bench import bench_scale
 
