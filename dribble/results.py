@@ -224,16 +224,19 @@ def table_writer(path: Path, prototype: pd.DataFrame, rows: int, meta: dict[str,
         text_file = files.enter_context(atomic_writer(Path(path).with_suffix(".csv"))) if csv else None
 
         def write(part) -> None:
-            """Append ``part``: a frame, or an arrow table of the file's schema (``sweep_table``'s, no text copy)."""
+            """Append ``part``: a frame, or arrow rows that cast themselves to the file's schema a row group
+            at a time (``sweep_table.ArrowRows``; no text copy)."""
             nonlocal written
-            if isinstance(part, pa.Table):
-                if text_file is not None or part.schema != schema.remove_metadata():
-                    raise ValueError(f"{path}: an arrow part must have the file's schema and no text copy")
-                groups = [part.replace_schema_metadata(schema.metadata)]
+            if hasattr(part, "arrow_row_groups"):
+                if text_file is not None:
+                    raise ValueError(f"{path}: a text copy is written from frames, not arrow rows")
+                groups = part.arrow_row_groups(ROW_GROUP_ROWS)
             else:
                 groups = _row_groups(part, schema)
             for group in groups:
-                writer.write_table(group, row_group_size=ROW_GROUP_ROWS)  # the file's schema, with the header, is the writer's
+                if group.schema != schema.remove_metadata():
+                    raise ValueError(f"{path}: a row group's columns or types are not the file's")
+                writer.write_table(group.replace_schema_metadata(schema.metadata))  # the writer's schema has the header
                 pa.default_memory_pool().release_unused()  # its allocator keeps freed pages: a row group's, over and over
             if text_file is not None:  # streamed in chunks: 100 runs of the paper are 800 MB of text
                 part.to_csv(text_file, index=False, header=written == 0, chunksize=CSV_CHUNK_ROWS)
@@ -339,9 +342,11 @@ def load_table(path: Path, categories: tuple[str, ...] = ()) -> pd.DataFrame:
     return df
 
 
-def load_arrow_table(path: Path):
-    """A table written by :func:`save_table` as arrow holds it, checked as :func:`load_table` checks it."""
-    return _read_checked(path, ())[0]
+def load_arrow_table(path: Path, categories: tuple[str, ...] = ()):
+    """A table written by :func:`save_table` as arrow holds it, checked as :func:`load_table` checks it, and
+    the ``categories`` it read as dictionaries (those the file holds as text: :func:`load_table` sorts
+    their categories)."""
+    return _read_checked(path, categories)
 
 
 def _read_checked(path: Path, categories: tuple[str, ...]):

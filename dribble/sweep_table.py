@@ -120,47 +120,78 @@ def write_sweep_table(path: Path, tables: dict[int, JobTable], pools: dict[int, 
     return rows
 
 
+class ArrowRows:
+    """A configuration's rows as arrow columns, each of the file's type or of one that casts to it without
+    fail (text held as a dictionary), in ``order`` (row numbers; None: as they are): sliced and cast a
+    row group at a time as the writer takes them, so a configuration's text is never held as strings
+    whole (``results.table_writer``)."""
+
+    def __init__(self, table, schema, order=None):
+        self.table, self.schema, self.order = table, schema, order
+
+    def __len__(self) -> int:
+        return self.table.num_rows if self.order is None else len(self.order)
+
+    def arrow_row_groups(self, rows: int):
+        import numpy as np
+        import pyarrow as pa
+        import pyarrow.compute as pc
+
+        for start in range(0, max(len(self), 1), rows):
+            if self.order is None:
+                group = self.table.slice(start, rows)
+            else:  # the rows' runs of consecutive numbers, sliced (a job's rows stay together in pooled order)
+                at = self.order[start:start + rows]
+                cuts = np.flatnonzero(np.diff(at) != 1) + 1
+                group = pa.concat_tables([self.table.slice(int(run[0]), len(run)) for run in np.split(at, cuts)])
+            yield pa.Table.from_arrays([pc.cast(group.column(f.name), f.type) for f in self.schema], schema=self.schema)
+
+
 def arrow_part(members: list[JobTable], configuration: int, swept: dict[str, dict[int, Any]], schema,
-               pooled: bool):
-    """One configuration's rows as an arrow table of the collected file's ``schema`` (without its metadata),
-    as :func:`job_rows`, :func:`concat_categories` and (``pooled``) :func:`pooled_order` make them; None
-    when the jobs' columns are not the file's (a column one job lacks, a type arrow will not cast)."""
+               pooled: bool) -> ArrowRows | None:
+    """One configuration's rows in the collected file's ``schema`` (without its metadata), as :func:`job_rows`,
+    :func:`concat_categories` and (``pooled``) :func:`pooled_order` make them; None when the jobs' columns
+    are not the file's (a column one job lacks, a type arrow will not cast)."""
     import numpy as np
     import pyarrow as pa
     import pyarrow.compute as pc
 
-    read = [load_arrow_table(t.path) for t in members]
+    read = [load_arrow_table(t.path, categories=columns.TEXT) for t in members]  # (table, text read as dictionaries)
     own = [f.name for f in schema if f.name not in ("job", "configuration") and f.name not in swept]
-    if any(name not in t.column_names for t in read for name in own):
+    if any(name not in t.column_names for t, _ in read for name in own):
         return None
     try:
-        cols = []
+        cols, held = [], []
         for f in schema:
             parts = []
-            for t, member in zip(read, members):
+            for (t, _), member in zip(read, members):
                 n = t.num_rows
                 if f.name == "job":
                     parts.append(pa.array(np.full(n, member.job, dtype=np.int64)))
                 elif f.name == "configuration":
                     parts.append(pa.array(np.full(n, configuration, dtype=np.int64)))
-                elif f.name not in t.column_names:  # a swept value the job's rows do not hold
-                    value = swept[f.name].get(member.job)
-                    # taken n times (pa.repeat of a float is a Python loop)
-                    parts.append(pc.take(pa.array([value], type=f.type), pa.array(np.zeros(n, dtype=np.int32))))
+                elif f.name not in t.column_names:  # a swept value the job's rows do not hold: n indices of it
+                    value = pa.array([swept[f.name].get(member.job)], type=f.type)
+                    parts.append(pa.DictionaryArray.from_arrays(pa.array(np.zeros(n, dtype=np.int32)), value))
                 else:
                     parts.append(t.column(f.name))
             if pa.types.is_dictionary(f.type):
-                cols.append(_as_categories(parts, f.type))
+                col = _as_categories(parts, f.type, [f.name in asked for _, asked in read])
+            elif pa.types.is_string(f.type) or pa.types.is_large_string(f.type):
+                col = pa.chunked_array(_chunks(p if pa.types.is_dictionary(p.type) else pc.cast(p, f.type)
+                                               for p in parts))  # text: cast to strings a row group at a time
             else:
-                cols.append(pa.chunked_array(_chunks(pc.cast(p, f.type) for p in parts), type=f.type))
-        part = pa.Table.from_arrays(cols, schema=schema.remove_metadata())  # the jobs' buffers, not copied
+                col = pa.chunked_array(_chunks(pc.cast(p, f.type) for p in parts), type=f.type)
+            cols.append(col)
+            held.append(pa.field(f.name, col.type))
+        table = pa.Table.from_arrays(cols, schema=pa.schema(held))  # the jobs' buffers, not copied
     except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError, TypeError, ValueError):
         return None
+    order = None
     if pooled:
-        keys = pd.DataFrame({c: part.column(c).to_pandas() for c in ("job", "configuration", "phase", "seed", "run")})
+        keys = pd.DataFrame({c: table.column(c).to_pandas() for c in ("job", "configuration", "phase", "seed", "run")})
         order = pooled_order(keys.assign(row=np.arange(len(keys))), always=True)["row"].to_numpy()
-        part = part.take(pa.array(order))
-    return part
+    return ArrowRows(table, schema.remove_metadata(), order)
 
 
 def _chunks(columns) -> list:
@@ -174,26 +205,30 @@ def _chunks(columns) -> list:
     return out
 
 
-def _as_categories(parts: list, type_):
+def _as_categories(parts: list, type_, sort: list[bool]):
     """The jobs' columns of a text column as one dictionary column of ``type_``: each job's values as
-    :func:`job_rows` makes them categories (sorted; a column the file holds as a dictionary keeps its
-    order), their union in order of first appearance, as :func:`concat_categories` makes it."""
+    :func:`job_rows` makes them categories (sorted when ``sort``: a column the file holds as text; a column
+    it holds as a dictionary keeps its order), their union in order of first appearance, as
+    :func:`concat_categories` makes it. Only the dictionaries are compared; the indices are mapped."""
     import pyarrow as pa
     import pyarrow.compute as pc
 
-    def categories(col) -> list:
-        col = col.combine_chunks() if isinstance(col, pa.ChunkedArray) else col
-        if pa.types.is_dictionary(col.type):  # its chunks' dictionaries unified, in order of appearance
-            return col.dictionary.to_pylist()
-        return sorted(v for v in pc.unique(col).to_pylist() if v is not None)
+    def categories(col, sort: bool) -> list:
+        chunks = _chunks([col])
+        if all(pa.types.is_dictionary(c.type) for c in chunks):  # the chunks' dictionaries in order
+            values = list(dict.fromkeys(v for c in chunks for v in c.dictionary.to_pylist()))
+        else:
+            values = [v for v in pc.unique(col).to_pylist() if v is not None]
+        return sorted(values) if sort else values
 
-    union = list(dict.fromkeys(v for p in parts for v in categories(p)))
+    union = list(dict.fromkeys(v for p, s in zip(parts, sort) for v in categories(p, s)))
     dictionary = pa.array(union, type=type_.value_type)
     chunks = []
-    for p in parts:
-        values = p.combine_chunks() if isinstance(p, pa.ChunkedArray) else p
-        if pa.types.is_dictionary(values.type):
-            values = values.dictionary_decode()
-        indices = pc.cast(pc.index_in(values, value_set=dictionary), type_.index_type)
-        chunks.append(pa.DictionaryArray.from_arrays(indices, dictionary))
+    for c in _chunks(parts):
+        if pa.types.is_dictionary(c.type):  # its dictionary's place in the union, taken for each index
+            where = pc.index_in(c.dictionary.cast(type_.value_type), value_set=dictionary)
+            indices = pc.take(where, c.indices)
+        else:
+            indices = pc.index_in(c, value_set=dictionary)
+        chunks.append(pa.DictionaryArray.from_arrays(pc.cast(indices, type_.index_type), dictionary))
     return pa.chunked_array(chunks, type=type_)
