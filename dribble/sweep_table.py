@@ -4,7 +4,9 @@ The jobs' tables are read twice and never held together: first each one's size a
 ``phase``, ``seed`` and ``run`` columns) to know the file's rows and types, then each configuration's
 jobs, whose rows are put in the order one job of all its runs writes them
 (:func:`dribble.replicates.pooled_order`) and appended to the file (:func:`dribble.results.table_writer`).
-The collecting process holds one configuration's rows at most, whatever the sweep's size.
+The collecting process holds one configuration's rows at most, whatever the sweep's size: as arrow
+columns (:func:`arrow_part`, text as dictionaries, cast a row group at a time), or as frames for a text
+copy (:func:`job_rows`); both write the same file, byte for byte.
 """
 from __future__ import annotations
 
