@@ -234,7 +234,7 @@ def table_writer(path: Path, prototype: pd.DataFrame, rows: int, meta: dict[str,
             else:
                 groups = _row_groups(part, schema)
             for group in groups:
-                if group.schema != schema.remove_metadata():
+                if group.schema != write.schema:
                     raise ValueError(f"{path}: a row group's columns or types are not the file's")
                 writer.write_table(group.replace_schema_metadata(schema.metadata))  # the writer's schema has the header
                 pa.default_memory_pool().release_unused()  # its allocator keeps freed pages: a row group's, over and over
@@ -242,6 +242,7 @@ def table_writer(path: Path, prototype: pd.DataFrame, rows: int, meta: dict[str,
                 part.to_csv(text_file, index=False, header=written == 0, chunksize=CSV_CHUNK_ROWS)
             written += len(part)
 
+        write.schema = schema.remove_metadata()  # the file's columns and types, for parts made as arrow
         yield write
         if written != rows:
             raise ValueError(f"{path}: {written} rows written of the {rows} the table was declared with")
@@ -332,7 +333,7 @@ def load_table(path: Path, categories: tuple[str, ...] = ()) -> pd.DataFrame:
     """A table written by :func:`save_table`, its page checksums and header checked. ``categories``: text
     columns read as categoricals (their categories sorted, as ``astype("category")`` makes them) without
     a Python string a row."""
-    table, wanted = _read_checked(path, categories)
+    table, wanted = load_arrow_table(path, categories)
     try:
         df = table.to_pandas()
     except Exception as e:  # pandas' own metadata damaged
@@ -343,15 +344,9 @@ def load_table(path: Path, categories: tuple[str, ...] = ()) -> pd.DataFrame:
 
 
 def load_arrow_table(path: Path, categories: tuple[str, ...] = ()):
-    """A table written by :func:`save_table` as arrow holds it, checked as :func:`load_table` checks it, and
-    the ``categories`` it read as dictionaries (those the file holds as text: :func:`load_table` sorts
-    their categories)."""
-    return _read_checked(path, categories)
-
-
-def _read_checked(path: Path, categories: tuple[str, ...]):
-    """The arrow table at ``path``, its page checksums and header checked, the ``categories`` it reads as
-    dictionaries (those of them the file holds as text), and those columns' names."""
+    """A table written by :func:`save_table` as arrow holds it, its page checksums and header checked (what
+    :func:`load_table` reads), and the names of the ``categories`` it read as dictionaries: those the file
+    holds as text, whose categories :func:`load_table` then sorts."""
     import pyarrow.parquet as pq
 
     path = Path(path)

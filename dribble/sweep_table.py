@@ -18,7 +18,7 @@ import pandas as pd
 
 from . import columns
 from .replicates import pooled_order
-from .results import _arrow_schema, load_arrow_table, load_table, table_writer
+from .results import load_arrow_table, load_table, table_writer
 
 
 @dataclass
@@ -111,9 +111,9 @@ def write_sweep_table(path: Path, tables: dict[int, JobTable], pools: dict[int, 
     columns.check(prototype.columns, "sweep")
     with table_writer(path, prototype, rows, {"collected": True}, csv=csv, text=columns.CATEGORIES,
                       parts_differ=True) as write:
-        schema = _arrow_schema(prototype, columns.CATEGORIES, wide=True)
         for configuration, members in jobs.items():
-            part = None if csv else arrow_part([tables[j] for j in members], configuration, swept, schema, pooled)
+            part = None if csv else arrow_part([tables[j] for j in members], configuration, swept, write.schema,
+                                               pooled)
             if part is None:
                 part = concat_categories([job_rows(tables[j], configuration, swept) for j in members])
                 part = pooled_order(part, always=True) if pooled else part
@@ -151,7 +151,7 @@ class ArrowRows:
 
 def arrow_part(members: list[JobTable], configuration: int, swept: dict[str, dict[int, Any]], schema,
                pooled: bool) -> ArrowRows | None:
-    """One configuration's rows in the collected file's ``schema`` (without its metadata), as :func:`job_rows`,
+    """One configuration's rows in the collected file's ``schema`` (its columns and types), as :func:`job_rows`,
     :func:`concat_categories` and (``pooled``) :func:`pooled_order` make them; None when the jobs' columns
     are not the file's (a column one job lacks, a type arrow will not cast)."""
     import numpy as np
@@ -193,7 +193,7 @@ def arrow_part(members: list[JobTable], configuration: int, swept: dict[str, dic
     if pooled:
         keys = pd.DataFrame({c: table.column(c).to_pandas() for c in ("job", "configuration", "phase", "seed", "run")})
         order = pooled_order(keys.assign(row=np.arange(len(keys))), always=True)["row"].to_numpy()
-    return ArrowRows(table, schema.remove_metadata(), order)
+    return ArrowRows(table, schema, order)
 
 
 def _chunks(columns) -> list:

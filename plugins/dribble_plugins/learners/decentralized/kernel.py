@@ -15,9 +15,10 @@ buffers its caller allocates (``protocol.run_episodes_in``).
 The hooks are inlined into the episode loop, and the step's ``choose`` and ``update`` into the step
 (numba's IR inlining, ``inline="always"``). A call boundary there passed the record's arrays,
 some two hundred machine words, on every call, and kept them alive across the whole loop: inlined,
-a step costs about a third less (``python -m dribble.bench``), with the same operations in the
-same order, so the same numbers. ``begin`` and ``end``, once an episode, call their out-of-line
-copies, which keeps the kernel's compilation about 10 s shorter than inlining those too.
+a step costs about a quarter less (1.3-1.4x the steps per second, ``python -m dribble.bench``), with
+the same operations in the same order, so the same numbers. ``begin`` and ``end``, once an episode,
+call their out-of-line copies, which keeps the kernel's compilation about 12 s shorter than
+inlining those too.
 
 The reference path (``learner.DecentralizedLearner``'s Python methods) makes the same choices
 with the same ``register_jitable`` feature, selection and source functions and the same random
