@@ -99,7 +99,8 @@ def record_step(out, e, r, fault):
         out[e, FAULTS] += 1.0
 
 
-def buffers() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+@register_jitable
+def buffers():
     """Fresh observation, reward and speed buffers for :func:`run_episodes_in`."""
     return np.zeros(3), np.zeros(3), np.zeros(3)
 
@@ -111,8 +112,8 @@ def run_episodes(world, world_rng, agents, agent_rng, eps, beta, learn, out):
     Returns the number of episodes completed: fewer when an agent's update went non-finite, that
     episode's row then ending at the step where it did, with ``bad_agent`` set.
     """
-    return run_episodes_in(world, world_rng, agents, agent_rng, eps, beta, learn, out, np.zeros(3), np.zeros(3),
-                           np.zeros(3))
+    obs, r, speeds = buffers()
+    return run_episodes_in(world, world_rng, agents, agent_rng, eps, beta, learn, out, obs, r, speeds)
 
 
 @register_jitable(_nrt=False)
