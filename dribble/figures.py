@@ -98,10 +98,9 @@ def band(train: pd.DataFrame, column: str, look: Look) -> pd.DataFrame:
     (``lo``, ``hi``: from each run's smoothed curve, the 95 % percentile-bootstrap CI of their mean,
     :data:`FIGURE_RESAMPLES` resamples of whole runs, seeded, or mean +- one SD over runs), or for
     error bars the SD over runs of each episode (``sd``, ddof = 1, as MATLAB's ``std``)."""
-    try:  # one value per run and episode: a plain pivot (pivot_table's mean of one value is that value)
-        per_run = train.pivot(index="episode", columns="run", values=column).sort_index().dropna(axis=1, how="all")
-    except ValueError:  # repeated (run, episode) rows: their mean
-        per_run = train.pivot_table(index="episode", columns="run", values=column, aggfunc="mean").sort_index()
+    from .thresholds import episode_curves
+
+    per_run = episode_curves(train, column)
     values = per_run.to_numpy().T  # runs x episodes
     mean = look.smooth(np.nanmean(values, axis=0))
     out = pd.DataFrame({"mean": mean}, index=per_run.index)

@@ -172,12 +172,52 @@ def run_values(train: pd.DataFrame, column: str, start: float = FINAL_WINDOW_STA
     return _final_rows(train, start).groupby("run")[column].mean()
 
 
+def grid(train: pd.DataFrame) -> tuple[np.ndarray, np.ndarray] | None:
+    """(runs, episodes) when the rows are every episode of every run, run by run in ascending order
+    and each run's episodes in ascending order (how jobs write them and collections pool them): a
+    column is then its runs x episodes matrix as it stands, with no pivot. None otherwise."""
+    run, episode = train["run"].to_numpy(), train["episode"].to_numpy()
+    if not len(run):
+        return None
+    k = int(np.argmax(run != run[0])) or len(run)  # the first run's rows
+    if len(run) % k:
+        return None
+    runs, episodes = run.reshape(-1, k), episode.reshape(-1, k)
+    if not ((runs == runs[:, :1]).all() and (episodes == episodes[:1]).all()
+            and (np.diff(runs[:, 0]) > 0).all() and (np.diff(episodes[0]) > 0).all()):
+        return None
+    return runs[:, 0], episodes[0]
+
+
 def run_curves(train: pd.DataFrame, column: str) -> pd.DataFrame:
-    """The measure as a runs x episodes frame (one row per run)."""
+    """The measure as a runs x episodes frame (one row per run): the column reshaped when the rows are
+    a complete grid (:func:`grid`), else pivoted (a missing episode is NaN)."""
+    at = grid(train)
+    if at is not None:  # the same frame as the pivot's, values and memory layout (C order, runs x episodes)
+        runs, episodes = at
+        values = np.ascontiguousarray(train[column].to_numpy().reshape(len(runs), len(episodes)))
+        return pd.DataFrame(values, index=pd.Index(runs, name="run"), columns=pd.Index(episodes, name="episode"),
+                            copy=False)
     try:
         return train.pivot(index="run", columns="episode", values=column).sort_index(axis=1)
     except ValueError:  # repeated (run, episode) rows: their mean
         return train.pivot_table(index="run", columns="episode", values=column, aggfunc="mean").sort_index(axis=1)
+
+
+def episode_curves(train: pd.DataFrame, column: str) -> pd.DataFrame:
+    """The measure as an episodes x runs frame (one column per run, episodes ascending), as the figures
+    read it: :func:`run_curves`'s values transposed, in the pivot's memory layout (C order, episodes x
+    runs) when the rows are a complete grid, else pivoted; runs without any value left out."""
+    at = grid(train)
+    if at is not None:
+        runs, episodes = at
+        values = np.ascontiguousarray(train[column].to_numpy().reshape(len(runs), len(episodes)).T)
+        return pd.DataFrame(values, index=pd.Index(episodes, name="episode"), columns=pd.Index(runs, name="run"),
+                            copy=False)
+    try:
+        return train.pivot(index="episode", columns="run", values=column).sort_index().dropna(axis=1, how="all")
+    except ValueError:  # repeated (run, episode) rows: their mean
+        return train.pivot_table(index="episode", columns="run", values=column, aggfunc="mean").sort_index()
 
 
 def smooth_rows(values: np.ndarray, smooth: int) -> np.ndarray:

@@ -76,3 +76,51 @@ def test_episodes_without_a_value_neither_peak_nor_cross():
     from dribble.report import Fitness  # as the report reads a moving-average curve
 
     assert Fitness(100.0, {"m": f[0]}).crossing("m", 0.2, "first") == 5
+
+
+def _runs_table(runs=4, episodes=6, seed=0):
+    rng = np.random.default_rng(seed)
+    import pandas as pd
+
+    return pd.DataFrame({"run": np.repeat(np.arange(runs), episodes), "episode": np.tile(np.arange(1, episodes + 1), runs),
+                         "t_dp": rng.random(runs * episodes) * 100})
+
+
+def _pivot(train, index, columns):
+    return train.pivot(index=index, columns=columns, values="t_dp").sort_index().sort_index(axis=1)
+
+
+def test_curves_of_a_complete_grid_are_the_pivots_frames_values_and_layout():
+    train = _runs_table()
+    assert th.grid(train) is not None
+    for got, want in ((th.run_curves(train, "t_dp"), _pivot(train, "run", "episode")),
+                      (th.episode_curves(train, "t_dp"), _pivot(train, "episode", "run"))):
+        a, b = got.to_numpy(), want.to_numpy()
+        assert got.index.equals(want.index) and got.columns.equals(want.columns)
+        assert (got.index.name, got.columns.name) == (want.index.name, want.columns.name)
+        assert a.tobytes() == b.tobytes() and a.flags.c_contiguous == b.flags.c_contiguous
+        # the reductions the report and figures make read the same bits
+        assert got.mean(axis=0).to_numpy().tobytes() == want.mean(axis=0).to_numpy().tobytes()
+        assert np.nanstd(a.T, axis=0, ddof=1).tobytes() == np.nanstd(b.T, axis=0, ddof=1).tobytes()
+
+
+def test_curves_of_rows_out_of_order_or_incomplete_are_pivoted():
+    train = _runs_table()
+    shuffled = train.sample(frac=1.0, random_state=1)
+    assert th.grid(shuffled) is None
+    assert th.run_curves(shuffled, "t_dp").equals(_pivot(train, "run", "episode"))
+    missing = train.drop(index=[7])  # run 1, episode 2
+    assert th.grid(missing) is None
+    curves = th.run_curves(missing, "t_dp")
+    assert curves.shape == (4, 6) and np.isnan(curves.loc[1, 2]) and np.isfinite(curves.drop(index=1)).all().all()
+    skipped_run = train[train["run"] != 2].assign(run=lambda d: d["run"].replace({3: 5}))
+    assert th.grid(skipped_run) is not None and list(th.run_curves(skipped_run, "t_dp").index) == [0, 1, 5]
+
+
+def test_run_crossings_of_a_threshold_not_computed_name_it():
+    from dribble.report.fitness import Fitness
+
+    fit = Fitness(100.0, {"m": np.zeros(3)}, {"m": {(0.12, "after_peak"): np.array([2.0, np.inf])}})
+    assert list(fit.run_crossings("m", 0.12, "after_peak")) == [2.0, np.inf]
+    with pytest.raises(ValueError, match=r"threshold=0\.3.*not computed.*0\.12"):
+        fit.run_crossings("m", 0.3, "after_peak")
