@@ -61,11 +61,13 @@ def smoothed_mean(c: Configuration, column: str, settings: Settings) -> np.ndarr
 @dataclass
 class Fitness:
     """F of the configurations compared: their shared t_max, F of each smoothed mean curve, and
-    (``per_run``) F of each run's own smoothed curves (runs x episodes)."""
+    (``per_run``) the episode each run's F (of its own smoothed curves) reaches each threshold the
+    report asks about (``Settings.thresholds``, by ``Settings.crossing``): the crossings, not the runs x
+    episodes curves, are kept, which at 1000 runs would hold 16 MB a configuration."""
 
     t_max: float
     mean: dict[str, np.ndarray]
-    runs: dict[str, np.ndarray] = field(default_factory=dict)
+    run_times: dict[str, dict[tuple[float, str], np.ndarray]] = field(default_factory=dict)
 
     def crossing(self, label: str, threshold: float, rule: str) -> int | None:
         """The episode the mean curve of ``label`` reaches ``threshold`` (None: never)."""
@@ -74,7 +76,12 @@ class Fitness:
 
     def run_crossings(self, label: str, threshold: float, rule: str) -> np.ndarray:
         """Each run's episode reaching ``threshold`` (+inf: never)."""
-        return th.crossings(self.runs[label], threshold, rule)
+        times = self.run_times[label]
+        key = (float(threshold), rule)
+        if key not in times:
+            raise ValueError(f"run_crossings: threshold={threshold!r}, crossing={rule!r} was not computed; "
+                             f"expected one of {sorted(times)} (fitness.thresholds and fitness.crossing)")
+        return times[key]
 
 
 def fitness(configs: list[Configuration], settings: Settings, per_run: bool = True,
@@ -90,7 +97,9 @@ def fitness(configs: list[Configuration], settings: Settings, per_run: bool = Tr
         for c in configs:
             run_t = _smoothed(th.run_curves(c.train, "t_dp").to_numpy(), settings)
             run_pct = _smoothed(th.run_curves(c.train, "pct_t_fs").to_numpy(), settings)
-            out.runs[c.label] = th.fitness(run_t, run_pct, t_max)
+            runs = th.fitness(run_t, run_pct, t_max)
+            out.run_times[c.label] = {(float(x), settings.crossing): th.crossings(runs, x, settings.crossing)
+                                      for x in settings.thresholds}
     return out
 
 
