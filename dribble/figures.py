@@ -137,17 +137,28 @@ T_DP_NOTE = ("t_DP is the time an episode lasts: it rises while a learner that s
              "losing the ball early, and falls once the goal is reached faster.")
 
 
-def runs_caption(series) -> str:
-    """"5 runs each" (or "2-5 runs each"): how many runs every mean curve averages."""
-    counts = sorted({int(g["run"].nunique()) for g in series if len(g)})
+def runs_caption(runs) -> str:
+    """"5 runs each" (or "2-5 runs each"): how many runs every mean curve averages (``runs``: each curve's)."""
+    counts = sorted(set(runs))
     if not counts:
         return ""
     n = f"{counts[0]}" if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
     return f"{n} run{'s' if counts[-1] > 1 else ''} each; "
 
 
-def caption(series, look: Look) -> str:
-    return f"({smoother_caption(look)} of the mean of {runs_caption(series)}{band_caption(look)})"
+def caption(runs, look: Look) -> str:
+    return f"({smoother_caption(look)} of the mean of {runs_caption(runs)}{band_caption(look)})"
+
+
+def bands(series, columns, look: Look) -> tuple[dict[str, dict[str, pd.DataFrame]], list[int]]:
+    """Each series' :func:`band` of each of ``columns``, a series at a time (a sweep's rows are read a
+    configuration at a time), and each series' number of runs."""
+    out, runs = {}, []
+    for label, train in series.items():
+        out[label] = {column: band(train, column, look) for column in columns}
+        if len(train):
+            runs.append(int(train["run"].nunique()))
+    return out, runs
 
 
 def note_t_dp(fig, columns) -> None:
@@ -163,10 +174,10 @@ def fit(text: str, fig, fontsize: float) -> str:
     return "\n".join(textwrap.fill(line, width) for line in text.split("\n"))
 
 
-def draw_series(ax, train: pd.DataFrame, column: str, look: Look, label: str, color, style: str = "-",
+def draw_series(ax, b: pd.DataFrame, column: str, look: Look, label: str, color, style: str = "-",
                 series: int = 0, of: int = 1) -> None:
-    """One configuration's smoothed mean curve, with its bars (series ``series`` of ``of`` on these axes) or band."""
-    b = band(train, column, look)
+    """One configuration's smoothed mean curve (its :func:`band` ``b`` of ``column``), with its bars (series
+    ``series`` of ``of`` on these axes) or band."""
     lo, hi = LIMITS.get(column, (None, None))
     ax.plot(b.index, b["mean"], color=color, linestyle=style, linewidth=1.6, label=label)
     if look.band == "sd_bars":
@@ -200,12 +211,16 @@ def curves(
     fig, axes = plt.subplots(rows, cols, figsize=(5.6 * cols + 0.4, 3.1 * rows + 0.9), squeeze=False,
                              sharex=True, sharey="row", constrained_layout=True)
     palette = sns.color_palette("tab10")
+    runs = []
     for j, (panel, series) in enumerate(panels):
+        drawn, counts = bands(series, columns, look)
+        runs += counts
         for i, column in enumerate(columns):
             ax = axes[i][j]
-            for n, (label, train) in enumerate(series.items()):
+            for n, label in enumerate(series):
                 color = (colors or {}).get(label, palette[n % len(palette)])
-                draw_series(ax, train, column, look, label, color, LINE_STYLES[n % len(LINE_STYLES)], n, len(series))
+                draw_series(ax, drawn[label][column], column, look, label, color, LINE_STYLES[n % len(LINE_STYLES)],
+                            n, len(series))
             _reference_lines(ax, (hlines or {}).get(column, []))
             if j == 0:
                 ax.set_ylabel(AXIS_LABELS.get(column, column))
@@ -215,7 +230,7 @@ def curves(
                 note = (notes or {}).get(panel)
                 ax.set_title(panel + (f"\n{note}" if note else ""), fontsize=11)
         axes[0][j].legend(loc="best", fontsize=8, framealpha=0.85)
-    fig.suptitle(fit(f"{title}\n{caption((t for _, sr in panels for t in sr.values()), look)}", fig, 12),
+    fig.suptitle(fit(f"{title}\n{caption(runs, look)}", fig, 12),
                  fontsize=12)
     note_t_dp(fig, columns)
     return save(fig, path, pdf=True)
@@ -241,14 +256,15 @@ def grid(
                              sharex=True, constrained_layout=True)
     palette = sns.color_palette("tab10")
     flat = [ax for row in axes for ax in row]
+    drawn, runs = bands(series, [c for c in columns if c != "fitness" or fitness is None], look)
     for ax, column in zip(flat, columns):
-        for n, (label, train) in enumerate(series.items()):
+        for n, label in enumerate(series):
             color = (colors or {}).get(label, palette[n % len(palette)])
             style = LINE_STYLES[n % len(LINE_STYLES)]
             if column == "fitness" and fitness is not None:
                 _fitness_series(ax, fitness, label, color, style)
             else:
-                draw_series(ax, train, column, look, label, color, style, n, len(series))
+                draw_series(ax, drawn[label][column], column, look, label, color, style, n, len(series))
         _reference_lines(ax, (hlines or {}).get(column, []))
         ax.set_ylabel(AXIS_LABELS.get(column, column))
         ax.set_xlabel("episode")
@@ -260,7 +276,7 @@ def grid(
         ax = flat[columns.index("fitness")]
         ax.legend(loc="upper right", fontsize=8, framealpha=0.85,
                   title=f"reaches F = {fitness['threshold']:g}", title_fontsize=8)
-    fig.suptitle(fit(f"{title}\n{caption(series.values(), look)}", fig, 12), fontsize=12)
+    fig.suptitle(fit(f"{title}\n{caption(runs, look)}", fig, 12), fontsize=12)
     note_t_dp(fig, columns)
     return save(fig, path, pdf=True)
 
@@ -293,9 +309,10 @@ def learning_curve(episodes: pd.DataFrame, path: Path, title: str = "", look: Lo
     sns.set_theme(style="whitegrid", context="notebook")
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     palette = sns.color_palette("tab10" if len(series) <= 10 else "husl", len(series))
+    drawn, runs = bands(series, ("t_dp", "pct_t_fs"), look)
     for ax, col in zip(axes, ("t_dp", "pct_t_fs")):
-        for n, (label, g) in enumerate(series.items()):
-            draw_series(ax, g, col, look, label, palette[n], series=n, of=len(series))
+        for n, label in enumerate(series):
+            draw_series(ax, drawn[label][col], col, look, label, palette[n], series=n, of=len(series))
         ax.set_ylabel(AXIS_LABELS[col])
         ax.set_xlabel("episode")
     if len(series) <= 6:
@@ -304,7 +321,7 @@ def learning_curve(episodes: pd.DataFrame, path: Path, title: str = "", look: Lo
         handles, labels = axes[0].get_legend_handles_labels()
         fig.legend(handles, labels, loc="outside lower center", ncol=min(4, len(series)), fontsize=8)
         fig.set_figheight(4 + 0.22 * -(-len(series) // 4))
-    fig.suptitle(fit(f"{title}: learning curve {caption(series.values(), look)}", fig, 12))
+    fig.suptitle(fit(f"{title}: learning curve {caption(runs, look)}", fig, 12))
     note_t_dp(fig, ("t_dp",))
     save(fig, path)
 

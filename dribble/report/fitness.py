@@ -88,8 +88,9 @@ def fitness(configs: list[Configuration], settings: Settings, per_run: bool = Tr
             compared: list[str] | None = None) -> Fitness:
     """F of the trained configurations ``configs`` with one t_max (``fitness.t_max``): with "compared",
     the largest smoothed mean t_DP of the configurations labelled ``compared`` (default: all of them)."""
-    t = {c.label: smoothed_mean(c, "t_dp", settings) for c in configs}
-    pct = {c.label: smoothed_mean(c, "pct_t_fs", settings) for c in configs}
+    t, pct = {}, {}
+    for c in configs:  # a configuration's rows at a time
+        t[c.label], pct[c.label] = smoothed_mean(c, "t_dp", settings), smoothed_mean(c, "pct_t_fs", settings)
     t_max = th.resolve_t_max(settings.t_max, [v[np.isfinite(v)] for k, v in t.items()
                                               if compared is None or k in compared])
     out = Fitness(t_max, {k: th.fitness(t[k], pct[k], t_max) for k in t})
