@@ -151,7 +151,23 @@ def ratio(numerator: int | None, denominator: int | None) -> float:
     return numerator / denominator
 
 
-def curves_identical(trains, columns=("t_dp", "pct_t_fs", "reward_x", "reward_y", "reward_theta")) -> bool:
+CURVE_COLUMNS = ("t_dp", "pct_t_fs", "reward_x", "reward_y", "reward_theta")  # what "identical runs" compares
+
+
+def runs_digest(train: pd.DataFrame, columns=CURVE_COLUMNS) -> bytes | None:
+    """A digest of the per-run numbers :func:`curves_identical` compares (their shape and values in
+    (run, episode) order): two configurations whose digests are equal have identical runs. None when a
+    value is NaN, which equals nothing."""
+    import hashlib
+
+    ordered = train if grid(train) is not None else train.sort_values(["run", "episode"])
+    values = np.ascontiguousarray(ordered[list(columns)].to_numpy())
+    if np.isnan(values).any():
+        return None
+    return hashlib.blake2b(repr((values.shape, values.dtype.str)).encode() + values.tobytes(), digest_size=20).digest()
+
+
+def curves_identical(trains, columns=CURVE_COLUMNS) -> bool:
     """True when every configuration (at least two) produced exactly the same per-run numbers. ``trains``
     may be a generator: one configuration's rows are looked at at a time."""
     key = ["run", "episode"]

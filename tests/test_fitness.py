@@ -124,3 +124,25 @@ def test_run_crossings_of_a_threshold_not_computed_name_it():
     assert list(fit.run_crossings("m", 0.12, "after_peak")) == [2.0, np.inf]
     with pytest.raises(ValueError, match=r"threshold=0\.3.*not computed.*0\.12"):
         fit.run_crossings("m", 0.3, "after_peak")
+
+
+def test_identical_runs_are_found_by_their_digest_in_any_row_order():
+    from types import SimpleNamespace
+
+    from dribble.report.configuration import identical_runs
+
+    def config(train):
+        return SimpleNamespace(runs_digest=th.runs_digest(train))
+
+    base = _runs_table().assign(pct_t_fs=1.0, reward_x=0.5, reward_y=0.25, reward_theta=0.0)
+    same = base.sample(frac=1.0, random_state=2)
+    changed = base.copy()
+    changed.loc[5, "reward_y"] = np.nextafter(0.25, 1.0)
+    with_nan = base.copy()
+    with_nan.loc[3, "t_dp"] = np.nan
+    assert identical_runs([config(base), config(same)])
+    assert th.curves_identical([base, same])
+    assert not identical_runs([config(base), config(changed)]) and not th.curves_identical([base, changed])
+    assert not identical_runs([config(base)]), "one configuration is not identical runs"
+    assert not identical_runs([config(with_nan), config(with_nan.copy())]) and not th.curves_identical([with_nan, with_nan])
+    assert not identical_runs([config(base), config(base.iloc[:-6])])  # a run fewer

@@ -57,7 +57,7 @@ log = logging.getLogger("dribble")
 def sweep_fitness(configs: dict[str, Configuration], settings: Settings) -> Fitness | None:
     """F of every trained configuration, t_max taken over Figure 5's comparison (the pick of each
     method) when the sweep has two of them, else over every trained configuration; None without training."""
-    trained = [c for c in configs.values() if len(c.train)]
+    trained = [c for c in configs.values() if c.trained]
     if not trained:
         return None
     picks = compared(configs)

@@ -59,7 +59,7 @@ class ClaimInputs:
     @cached_property
     def runs(self) -> dict[str, pd.DataFrame]:
         """Each trained method's run-level final-window values, by label."""
-        return {c.label: run_level(c.train) for c in self.configs.values() if len(c.train)}
+        return {c.label: run_level(c.train) for c in self.configs.values() if c.trained}
 
     @cached_property
     def picks(self) -> dict[str, Configuration | None]:

@@ -8,7 +8,7 @@ from .. import stats as st
 from .. import thresholds as th
 from .claim_registry import ClaimInputs, ClaimSpec, claim
 from .claim_tolerances import ASYMPTOTE_SLACK
-from .configuration import PAPER_BEST, Q_ORDER, Configuration, best_of, learned
+from .configuration import PAPER_BEST, Q_ORDER, Configuration, best_of, identical_runs, learned
 from .formatting import episodes_text
 from .tables import run_level
 from .verdicts import BY_CONSTRUCTION, NOT_CHECKED, RUNS, Claim, Comparison, ordering_claim, value_claim
@@ -78,7 +78,7 @@ def best_init_claim(key: str, text: str, found: list[Configuration], family: str
     if not set(Q_ORDER) <= inits:
         return Claim(text, NOT_CHECKED, f"needs {family} runs with the three initializations", key)
     found = [c for c in found if c.q_init in Q_ORDER]
-    if th.curves_identical(c.train for c in found):
+    if identical_runs(found):
         return Claim(text, BY_CONSTRUCTION, IDENTICAL_RUNS, key, found[0].runs, RUNS,
                      test="not tested: every run is the same for the three initializations")
     score = {c.q_init: run_level(c.train)["reward_sum"].to_numpy() for c in found}
@@ -95,7 +95,7 @@ def dl_init_tradeoff(x: ClaimInputs, spec: ClaimSpec) -> Claim:
     by_q = {c.q_init: c for c in learned(x.configs, "DL")}
     if not set(Q_ORDER) <= set(by_q):
         return spec.not_checked("needs DL runs with the three initializations")
-    if th.curves_identical(by_q[q].train for q in Q_ORDER):
+    if identical_runs([by_q[q] for q in Q_ORDER]):
         return Claim(spec.statement, BY_CONSTRUCTION, IDENTICAL_RUNS, spec.key, by_q["zeros"].runs, RUNS,
                      test="not tested: every run is the same for the three initializations")
     pess, opt = x.runs[by_q["pessimistic"].label], x.runs[by_q["optimistic"].label]

@@ -43,6 +43,7 @@ class Configuration:
     family: str = ""  # what the learner says its method is compared within (job.json's method_identity)
     rows: Any = field(default=None, repr=False, compare=False)  # where its rows are (a FrameRows or FileRows)
     key: Any = None  # its number there (its ``configuration``, or its job in a table without one)
+    trains: bool | None = None  # whether it has training rows, as its first row says (None: look at its rows)
 
     @property
     def train(self) -> pd.DataFrame:
@@ -69,8 +70,14 @@ class Configuration:
         return all(getattr(self, k) == v for k, v in identity.items())
 
     @property
+    def trained(self) -> bool:
+        """Whether it has training rows (asked of every configuration by every figure and claim: answered
+        from its first row, without reading its rows)."""
+        return self.trains if self.trains is not None else bool(len(self.train))
+
+    @functools.cached_property
     def runs(self) -> int:
-        return int(self.train["run"].nunique()) if len(self.train) else 0
+        return int(self.train["run"].nunique()) if self.trained else 0
 
     @functools.cached_property
     def scores(self) -> pd.Series:
@@ -92,9 +99,14 @@ class Configuration:
             return self.test
         return self.test[self.test["run"] == self.best_run]
 
-    @property
+    @functools.cached_property
+    def runs_digest(self) -> bytes | None:
+        """The digest of its per-run training numbers (:func:`dribble.thresholds.runs_digest`), once."""
+        return th.runs_digest(self.train) if self.trained else None
+
+    @functools.cached_property
     def episodes(self) -> int:
-        return int(self.train["episode"].max()) if len(self.train) else 0
+        return int(self.train["episode"].max()) if self.trained else 0
 
 
 def run_scores(train: pd.DataFrame, episodes: int) -> pd.Series:
@@ -147,7 +159,7 @@ def configurations(episodes, families: dict[int, str] | None = None) -> dict[str
         names = [str(row[k]) for k in ("learner", "transfer", "q_init", "source")]
         family = (families or {}).get(int(row["job"])) or family_of(*names)
         out[labels[i]] = Configuration(labels[i], *names, str(row["profile"]), str(row.get("table2_row", "test")),
-                                       family, rows, row[pool])
+                                       family, rows, row[pool], str(row["phase"]) == "train")
     return out
 
 
@@ -160,7 +172,7 @@ def find(configs: dict[str, Configuration], among=None, **identity: str) -> Conf
 def learned(configs: dict[str, Configuration], family: str, source: str | None = "best") -> list[Configuration]:
     """Configurations of one method (DL, CoSh, NASh) that trained, Q initializations in the paper's order."""
     found = [c for c in configs.values()
-             if c.family == family and len(c.train) and (source is None or family == "DL" or c.source == source)]
+             if c.family == family and c.trained and (source is None or family == "DL" or c.source == source)]
     return sorted(found, key=lambda c: (Q_ORDER.index(c.q_init) if c.q_init in Q_ORDER else len(Q_ORDER), c.label))
 
 
@@ -179,11 +191,18 @@ def compared(configs: dict[str, Configuration]) -> list[Configuration]:
     return [c for c in (best_of(configs, f) for f in FAMILY_ORDER) if c is not None]
 
 
+def identical_runs(configs) -> bool:
+    """True when every configuration (at least two) produced exactly the same per-run numbers
+    (:func:`dribble.thresholds.curves_identical`), each configuration's rows read once for every question."""
+    digests = [c.runs_digest for c in configs]
+    return len(digests) >= 2 and None not in digests and len(set(digests)) == 1
+
+
 def identical_families(configs: dict[str, Configuration]) -> list[str]:
     """The methods whose runs are identical for every Q initialization the sweep holds."""
     out = []
     for family in FAMILY_ORDER:
         found = [c for c in learned(configs, family) if c.q_init in Q_ORDER]
-        if len(found) > 1 and th.curves_identical(c.train for c in found):
+        if identical_runs(found):
             out.append(family)
     return out

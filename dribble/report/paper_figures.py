@@ -8,8 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from .. import reference
-from .. import thresholds as th
-from .configuration import SOURCE_ORDER, Configuration, compared, learned
+from .configuration import SOURCE_ORDER, Configuration, compared, identical_runs, learned
 from .fitness import Fitness
 from .settings import Settings
 
@@ -57,7 +56,7 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
     dl = learned(configs, "DL")
     if dl:
         name = "Decentralized learners (DL)"
-        note = identical if th.curves_identical(c.train for c in dl) else None
+        note = identical if identical_runs(dl) else None
         out.append(figures.curves([(name, Trains({c.label: c for c in dl}))], ["t_dp", "pct_t_fs"],
                                   out_dir / "fig2_dl.png", f"{ran}Figure 2: learning evolution of the decentralized learners",
                                   look, _colors(dl, "q_init", Q_COLORS), notes={name: note}))
@@ -70,7 +69,7 @@ def draw_figures(configs: dict[str, Configuration], out_dir: Path, settings: Set
             shown.append(family)
             panels.append((name, Trains({c.label: c for c in found})))
             colors.update(_colors(found, "q_init", Q_COLORS))
-            if th.curves_identical(c.train for c in found):
+            if identical_runs(found):
                 notes[name] = identical
             drawn |= {c.label for c in found}
     if panels:
@@ -125,7 +124,7 @@ def draw(configs: dict[str, Configuration], out_dir: Path, settings: Settings,
 
     paths, drawn = draw_figures(configs, out_dir, settings, fit)
     written = {path.stem: path for path in paths}
-    rest = [c.train.assign(method=c.label) for c in configs.values() if len(c.train) and c.label not in drawn]
+    rest = [c.train.assign(method=c.label) for c in configs.values() if c.trained and c.label not in drawn]
     if rest:
         # Configurations none of the paper's figures shows (other learners, simulators), and only those:
         # a figure of every curve of a 17-job sweep cannot be read.

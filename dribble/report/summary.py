@@ -95,7 +95,7 @@ def threshold_markdown(configs, training: pd.DataFrame, settings: Settings, fit)
 
 def summary_markdown(configs, table, training, claim_list, settings: Settings, sweep_name: str, fit=None) -> str:
     lines = [f"# Summary of {sweep_name}", ""]
-    trained = [c for c in configs.values() if len(c.train)]
+    trained = [c for c in configs.values() if c.trained]
     profiles = sorted({c.profile for c in configs.values()})
     lines.append(f"{len(configs)} configurations, profile {', '.join(profiles)}"
                  + (f"; {max(c.runs for c in trained)} runs of {max(c.episodes for c in trained)} episodes each"

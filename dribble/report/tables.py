@@ -87,7 +87,7 @@ def table2_markdown(ours: pd.DataFrame, paper: pd.DataFrame, window: tuple[int, 
     when given, the uniform one. ``paper`` holds the paper's row of each of ours under our method
     name (:func:`paper_table`). With ``runs`` (:func:`table2_runs`), each table is followed by its rows
     over runs: the paper's value, our best-of-N row, every run's, and the paper's best-of-5 procedure."""
-    lines = [f"# Table 2: performance indices of each best run", ""]
+    lines = ["# Table 2: performance indices of each best run", ""]
     if uniform is None:
         return "\n".join(lines + _table2_lines(ours, paper)) + "\n"
     lines += ["## Each row as the paper's was made", "",
@@ -179,7 +179,7 @@ def training_table(configs: dict[str, Configuration], settings: Settings, fit: F
     lowest value; ``fit``, the F of the configurations compared, by default of every trained one), the
     episode it reaches each threshold, each run's time to threshold (how many runs reach it, their
     median and its CI) and where its asymptote begins (the moving-average F of the table's column)."""
-    trained = [c for c in configs.values() if len(c.train)]
+    trained = [c for c in configs.values() if c.trained]
     if not trained:
         return pd.DataFrame()
     fit = fit if fit is not None else fitness(trained, settings)
