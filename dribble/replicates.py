@@ -109,17 +109,23 @@ def number_replicates(train: pd.DataFrame, test: pd.DataFrame, inplace: bool = F
     seed a replicate is its run (the rows are returned as they are); with several, replicates are
     numbered 0.. over the (seed, run) pairs in order, so every per-run measure pools the seeds' runs
     (``inplace``: in the frames given, which the caller owns, rather than in copies)."""
-    both = pd.concat([train[["seed", "run"]], test[["seed", "run"]]], ignore_index=True)
-    pairs = sorted({(int(s), int(r)) for s, r in both.drop_duplicates().itertuples(index=False)})
+    pairs = replicate_pairs(pd.concat([train[["seed", "run"]], test[["seed", "run"]]], ignore_index=True))
+    return renumbered(train, pairs, inplace), renumbered(test, pairs, inplace), pairs
+
+
+def replicate_pairs(seed_run: pd.DataFrame) -> list[tuple[int, int]]:
+    """The (seed, run) pairs of a configuration's rows (its ``seed`` and ``run`` columns), in order."""
+    return sorted({(int(s), int(r)) for s, r in seed_run.drop_duplicates().itertuples(index=False)})
+
+
+def renumbered(df: pd.DataFrame, pairs: list[tuple[int, int]], inplace: bool = False) -> pd.DataFrame:
+    """Rows of a configuration whose replicates are ``pairs`` (:func:`replicate_pairs`), ``run`` numbering
+    them when they hold several seeds; as they are with one."""
     if len({s for s, _ in pairs}) <= 1:
-        return train, test, pairs
-
-    def renumbered(df: pd.DataFrame) -> pd.DataFrame:
-        index = pd.MultiIndex.from_tuples(pairs, names=["seed", "run"])
-        number = index.get_indexer(pd.MultiIndex.from_frame(df[["seed", "run"]].astype("int64"))).astype("int64")
-        if inplace:
-            df["run"] = number
-            return df
-        return df.assign(run=number)
-
-    return renumbered(train), renumbered(test), pairs
+        return df
+    index = pd.MultiIndex.from_tuples(pairs, names=["seed", "run"])
+    number = index.get_indexer(pd.MultiIndex.from_frame(df[["seed", "run"]].astype("int64"))).astype("int64")
+    if inplace:
+        df["run"] = number
+        return df
+    return df.assign(run=number)

@@ -16,7 +16,11 @@ def mean_curve(train: pd.DataFrame, column: str, smooth: int = 1) -> pd.Series:
     average kept only where the window is full (from episode ``smooth`` on), so neither a crossing
     nor an asymptote is read off the first few, noisy episodes. With fewer episodes than
     ``smooth`` the window shrinks to all of them."""
-    curve = train.groupby("episode")[column].mean().sort_index()
+    return smoothed_curve(train.groupby("episode")[column].mean().sort_index(), smooth)
+
+
+def smoothed_curve(curve: pd.Series, smooth: int = 1) -> pd.Series:
+    """:func:`mean_curve` of a curve already averaged over runs (by episode, ascending)."""
     window = max(1, min(int(smooth), len(curve)))
     return curve.rolling(window).mean().dropna()
 

@@ -82,6 +82,8 @@ def report(episodes, out_dir: Path, settings: Settings | None = None,
     if settings.experiment == "default":  # no experiment: a sweep of the user's own
         settings = dataclasses.replace(settings, experiment="")
     configs = configurations(rows, families)
+    for c in configs.values():  # one read of each configuration's rows for what several parts ask of them
+        c.summarize()
     fit = sweep_fitness(configs, settings)
     written: dict[str, Path] = draw(configs, out_dir, settings, fit) if figures else {}
 

@@ -25,7 +25,6 @@ import pandas as pd
 from .configuration import FAMILY_ORDER, Configuration, best_of
 from .fitness import Fitness
 from .settings import Settings
-from .tables import run_level
 from .verdicts import NOT_CHECKED, Claim
 
 T = TypeVar("T")
@@ -59,7 +58,7 @@ class ClaimInputs:
     @cached_property
     def runs(self) -> dict[str, pd.DataFrame]:
         """Each trained method's run-level final-window values, by label."""
-        return {c.label: run_level(c.train) for c in self.configs.values() if c.trained}
+        return {c.label: c.run_level for c in self.configs.values() if c.trained}
 
     @cached_property
     def picks(self) -> dict[str, Configuration | None]:

@@ -10,7 +10,6 @@ from .claim_registry import ClaimInputs, ClaimSpec, claim
 from .claim_tolerances import ASYMPTOTE_SLACK
 from .configuration import PAPER_BEST, Q_ORDER, Configuration, best_of, identical_runs, learned
 from .formatting import episodes_text
-from .tables import run_level
 from .verdicts import BY_CONSTRUCTION, NOT_CHECKED, RUNS, Claim, Comparison, ordering_claim, value_claim
 
 ASYMPTOTE_RESAMPLES = 2000  # resamples of whole mean curves (runs x episodes) for the asymptote's CI
@@ -81,7 +80,7 @@ def best_init_claim(key: str, text: str, found: list[Configuration], family: str
     if identical_runs(found):
         return Claim(text, BY_CONSTRUCTION, IDENTICAL_RUNS, key, found[0].runs, RUNS,
                      test="not tested: every run is the same for the three initializations")
-    score = {c.q_init: run_level(c.train)["reward_sum"].to_numpy() for c in found}
+    score = {c.q_init: c.run_level["reward_sum"].to_numpy() for c in found}
     best = PAPER_BEST[family]
     return ordering_claim(key, text, [Comparison(f"{best} > {q}: reward sum", score[best], score[q], "greater")
                                       for q in Q_ORDER if q != best], RUNS,

@@ -12,6 +12,7 @@ import functools
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from .. import columns, reference
@@ -25,6 +26,7 @@ Q_ORDER = ("pessimistic", "zeros", "optimistic")
 SOURCE_ORDER = ("best", "fast", "slow")
 FAMILY_ORDER = ("DL", "CoSh", "NASh")
 PAPER_BEST = reference.BEST_INIT
+MEAN_CURVES = ("t_dp", "pct_t_fs")  # the mean curves F is made of (:mod:`.fitness`)
 
 
 @dataclass
@@ -44,21 +46,22 @@ class Configuration:
     rows: Any = field(default=None, repr=False, compare=False)  # where its rows are (a FrameRows or FileRows)
     key: Any = None  # its number there (its ``configuration``, or its job in a table without one)
     trains: bool | None = None  # whether it has training rows, as its first row says (None: look at its rows)
+    _means: dict = field(default_factory=dict, repr=False, compare=False)  # mean_over_runs, by column
 
     @property
     def train(self) -> pd.DataFrame:
         """Its training rows (every run's episodes)."""
-        return self.rows.part(self.key)[0]
+        return self.rows.train(self.key)
 
     @property
     def test(self) -> pd.DataFrame:
         """Its test rows (every tested run's)."""
-        return self.rows.part(self.key)[1]
+        return self.rows.test(self.key)
 
     @property
     def replicates(self) -> list:
         """The (seed, run) of each replicate, by number."""
-        return self.rows.part(self.key)[2]
+        return self.rows.replicates(self.key)
 
     @property
     def identity(self) -> dict[str, str]:
@@ -98,6 +101,34 @@ class Configuration:
         if self.best_run is None or self.test.empty:
             return self.test
         return self.test[self.test["run"] == self.best_run]
+
+    @functools.cached_property
+    def run_level(self) -> pd.DataFrame:
+        """One row per trained run: its final-window values (:func:`dribble.report.tables.run_level`), once."""
+        from .tables import run_level
+
+        return run_level(self.train)
+
+    def mean_over_runs(self, column: str) -> np.ndarray:
+        """The measure's mean over runs at each episode (its runs x episodes curves' column means), once."""
+        if column not in self._means:
+            self._means[column] = th.run_curves(self.train, column).mean(axis=0).to_numpy()
+        return self._means[column]
+
+    def episode_mean(self, column: str) -> pd.Series:
+        """The measure averaged over runs at each episode, by episode (as :func:`dribble.thresholds.mean_curve`), once."""
+        if ("episode", column) not in self._means:
+            self._means[("episode", column)] = self.train.groupby("episode")[column].mean().sort_index()
+        return self._means[("episode", column)]
+
+    def summarize(self) -> None:
+        """What the report asks of a trained configuration's rows more than once, computed while they are
+        at hand (a collected table's rows are read a configuration at a time and do not all stay in memory)."""
+        if self.trained:
+            for column in MEAN_CURVES:
+                self.mean_over_runs(column)
+            self.episode_mean("fitness")  # the training table's asymptote
+            _ = self.runs, self.episodes, self.scores, self.best_run, self.runs_digest, self.run_level
 
     @functools.cached_property
     def runs_digest(self) -> bytes | None:

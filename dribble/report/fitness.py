@@ -55,7 +55,7 @@ _SMOOTHED: OrderedDict = OrderedDict()
 
 def smoothed_mean(c: Configuration, column: str, settings: Settings) -> np.ndarray:
     """The configuration's mean curve over runs (one value per episode), smoothed."""
-    return _smoothed(th.run_curves(c.train, column).mean(axis=0).to_numpy(), settings)
+    return _smoothed(c.mean_over_runs(column), settings)
 
 
 @dataclass

@@ -3,8 +3,8 @@
 :class:`FrameRows` serves a table in memory (a job's, or one built by hand); :class:`FileRows` a
 collected table on disk (``SWEEP_DIR/episodes.parquet``): it reads one configuration's row groups
 when the report first asks for them (a collection writes its table a configuration at a time, so no
-row group holds two) and keeps the most recently used ones up to :data:`CACHE_BYTES`, so the
-report's memory does not grow with the sweep's rows. Both give each configuration's first row (what
+row group holds two) and keeps the most recently used ones up to :data:`CACHE_BYTES`, a phase (training
+or test rows) at a time, so the report's memory does not grow with the sweep's rows. Both give each configuration's first row (what
 it is: its identity, label, swept values) and its training and test rows with their replicates
 numbered (:func:`dribble.replicates.number_replicates`).
 """
@@ -16,9 +16,9 @@ from pathlib import Path
 import pandas as pd
 
 from .. import columns
-from ..replicates import number_replicates
+from ..replicates import number_replicates, renumbered
 
-CACHE_BYTES = 384 * 2**20  # the configurations' rows a FileRows keeps in memory (all of a 100-run paper sweep)
+CACHE_BYTES = 384 * 2**20  # the training rows a FileRows keeps in memory (all of a 100-run paper sweep's), and half as much test rows
 # what the report reads of training rows (their identity is the configuration's first row): the job, the
 # configuration, noise and steps are left out, a quarter of the bytes of 3 million rows
 NOT_IN_TRAINING_ROWS = ("job", "configuration", "noise", "steps")
@@ -53,6 +53,15 @@ class FrameRows:
                                                     self._parts.get((key, "test"), self._empty))
         return self._numbered[key]
 
+    def train(self, key) -> pd.DataFrame:
+        return self.part(key)[0]
+
+    def test(self, key) -> pd.DataFrame:
+        return self.part(key)[1]
+
+    def replicates(self, key) -> list:
+        return self.part(key)[2]
+
 
 class FileRows:
     """A collected table's rows, read a configuration at a time (its row groups), the recently used kept."""
@@ -75,8 +84,12 @@ class FileRows:
         self._groups = self._groups_by_configuration(names.index("configuration"))
         self.heads = pd.concat([self._head(k) for k in self._groups], ignore_index=True).sort_values(
             "job", kind="stable").reset_index(drop=True)
-        self._cache: OrderedDict = OrderedDict()
-        self._cache_bytes = cache_bytes
+        # per phase, {configuration: (rows, bytes)}, least recently used first, and the bytes it may hold: the
+        # test rows (a tenth of the training rows or less) have a cache of their own, so that the passes over
+        # every configuration's training rows do not push them out
+        self._cache: dict[str, OrderedDict] = {"train": OrderedDict(), "test": OrderedDict()}
+        self._cache_bytes = {"train": cache_bytes, "test": cache_bytes // 2}
+        self._pairs: dict = {}  # each configuration's (seed, run) replicates, kept once its rows are numbered
 
     def _groups_by_configuration(self, index: int) -> dict[int, list[int]]:
         """The row groups of each configuration, from their statistics (or their column, without any); the
@@ -123,18 +136,48 @@ class FileRows:
         pa.default_memory_pool().release_unused()  # arrow's allocator keeps what it freed otherwise
         return rows
 
+    def _names(self, phase: str) -> list[str]:
+        return [c for c in self._columns if phase == "test" or c not in NOT_IN_TRAINING_ROWS]
+
+    def _rows(self, key, phase: str) -> pd.DataFrame:
+        """A configuration's rows of one phase, replicates numbered: from the cache, else read. Each phase
+        is cached on its own: the test rows (a tenth of the training rows or less) stay while the report
+        reads the training rows of other configurations."""
+        cache = self._cache[phase]
+        if key in cache:
+            cache.move_to_end(key)
+            return cache[key][0]
+        if key not in self._pairs:  # its first read: both phases, its replicates numbered over both (as a job's)
+            frames = {p: self._read(key, p, self._names(p)) for p in ("train", "test")}
+            train, test, self._pairs[key] = number_replicates(frames["train"], frames["test"], inplace=True)
+            self._keep("train", key, train)
+            self._keep("test", key, test)
+            return train if phase == "train" else test
+        rows = renumbered(self._read(key, phase, self._names(phase)), self._pairs[key], inplace=True)
+        self._keep(phase, key, rows)
+        return rows
+
+    def _keep(self, phase: str, key, rows: pd.DataFrame) -> None:
+        """Into the phase's cache, the least recently used rows out while it holds more than its bytes (never
+        the last)."""
+        cache = self._cache[phase]
+        cache[key] = (rows, int(rows.memory_usage(index=True, deep=False).sum()))
+        while len(cache) > 1 and sum(size for _, size in cache.values()) > self._cache_bytes[phase]:
+            cache.popitem(last=False)
+
+    def train(self, key) -> pd.DataFrame:
+        return self._rows(key, "train")
+
+    def test(self, key) -> pd.DataFrame:
+        return self._rows(key, "test")
+
+    def replicates(self, key) -> list:
+        if key not in self._pairs:
+            self._rows(key, "train")
+        return self._pairs[key]
+
     def part(self, key) -> Part:
-        if key in self._cache:
-            self._cache.move_to_end(key)
-            return self._cache[key][0]
-        train, test = (self._read(key, phase, [c for c in self._columns if phase == "test" or
-                                               c not in NOT_IN_TRAINING_ROWS]) for phase in ("train", "test"))
-        part = number_replicates(train, test, inplace=True)
-        size = sum(int(df.memory_usage(index=True, deep=False).sum()) for df in part[:2])
-        self._cache[key] = (part, size)
-        while len(self._cache) > 1 and sum(s for _, s in self._cache.values()) > self._cache_bytes:
-            self._cache.popitem(last=False)
-        return part
+        return self.train(key), self.test(key), self.replicates(key)
 
 
 def sweep_rows(episodes) -> FrameRows | FileRows:

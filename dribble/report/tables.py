@@ -185,7 +185,7 @@ def training_table(configs: dict[str, Configuration], settings: Settings, fit: F
     fit = fit if fit is not None else fitness(trained, settings)
     rows = []
     for c in trained:
-        per_run = run_level(c.train)
+        per_run = c.run_level
         row = {"method": c.label, "runs": c.runs, "episodes": c.episodes}
         for m in RUN_MEASURES:
             v = per_run[m].to_numpy()
@@ -203,7 +203,7 @@ def training_table(configs: dict[str, Configuration], settings: Settings, fit: F
             iv = st.bootstrap(times, "median")
             row[f"reach_runs_{t:g}"] = int(np.isfinite(times).sum())
             row[f"reach_median_{t:g}"], row[f"reach_lo_{t:g}"], row[f"reach_hi_{t:g}"] = iv.estimate, iv.lo, iv.hi
-        row["asymptote"] = th.settle_episode(th.mean_curve(c.train, "fitness", settings.smooth))
+        row["asymptote"] = th.settle_episode(th.smoothed_curve(c.episode_mean("fitness"), settings.smooth))
         rows.append(row)
     return pd.DataFrame(rows)
 
