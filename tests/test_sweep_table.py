@@ -88,3 +88,66 @@ def test_a_report_read_a_configuration_at_a_time_is_the_report_of_the_rows_in_me
     assert from_file["DL zeros (learner.alpha=0.5)"].runs == 6  # two seeds of 3 runs pooled
     pd.testing.assert_frame_equal(training_table(from_file, settings), training_table(in_memory, settings))
     pd.testing.assert_frame_equal(table2(from_file, (1, 5)), table2(in_memory, (1, 5)))
+
+
+def _small_row_groups(tables, tmp_path, monkeypatch):
+    """The table written in row groups of 16 rows: most hold one configuration's rows of one phase."""
+    import dribble.results
+
+    monkeypatch.setattr(dribble.results, "ROW_GROUP_ROWS", 16)
+    path = tmp_path / "episodes.parquet"
+    write_sweep_table(path, tables, POOLS, SWEPT)
+    return path
+
+
+def test_a_phase_is_read_from_the_row_groups_that_hold_it_and_gives_the_rows_of_every_group(tables, tmp_path, monkeypatch):
+    path = _small_row_groups(tables, tmp_path, monkeypatch)
+    rows, every = FileRows(path), FileRows(path)
+    every._phases = {}  # as if no row group's statistics said its phase: every one of the configuration's is read
+    assert len(rows._phases) > rows._file.metadata.num_row_groups / 2
+    read: list[int] = []
+    original = rows._file.read_row_groups
+
+    def recording(groups, **kwargs):
+        read.extend(groups)
+        return original(groups, **kwargs)
+
+    monkeypatch.setattr(rows._file, "read_row_groups", recording)
+    for key in rows._groups:
+        rows.replicates(key)  # its first read numbers its replicates over both phases; then a phase is read alone
+        for phase in ("train", "test"):
+            rows._cache = {"train": type(rows._cache["train"])(), "test": type(rows._cache["test"])()}
+            read.clear()
+            got, want = rows._rows(key, phase), every._rows(key, phase)
+            pd.testing.assert_frame_equal(got, want, check_exact=True)
+            for a, b in zip(got.dtypes, want.dtypes):
+                assert a == b  # categories and their order included
+            assert read and all(rows._phases.get(g, phase) == phase for g in read)  # no row group of the other phase
+            other = [g for g in rows._groups[key] if rows._phases.get(g) not in (None, phase)]
+            assert other and not set(other) & set(read)
+
+
+def test_test_rows_stay_cached_while_training_rows_come_and_go_and_large_rows_are_kept_alone(tables, tmp_path, monkeypatch):
+    path = _small_row_groups(tables, tmp_path, monkeypatch)
+    sizes = FileRows(path)
+    train_bytes = {k: int(sizes.train(k).memory_usage(index=True).sum()) for k in sizes._groups}
+    rows = FileRows(path, cache_bytes=max(train_bytes.values()) * 3 + 1)  # every training part a third or less
+    for key in rows._groups:
+        rows.train(key)
+    assert set(rows._cache["train"]) == set(rows._groups)  # three parts of a third or less: all kept
+    rows._cache["train"].clear()
+    rows._cache_bytes["train"] = 1  # training rows read again, one configuration's kept at a time
+    for key in rows._groups:
+        rows.train(key)
+    assert len(rows._cache["train"]) == 1
+    assert set(rows._cache["test"]) == set(rows._groups)  # read with their training rows, never pushed out by them
+    reads = []
+    monkeypatch.setattr(rows, "_read", lambda key, phase, names: reads.append((key, phase)) or FileRows._read(rows, key, phase, names))
+    for key in rows._groups:
+        rows.test(key)
+    assert not reads  # Table 2 reads no training rows again
+    small = FileRows(path, cache_bytes=max(train_bytes.values()) * 2)  # the largest training part is over a third
+    big = max(train_bytes, key=train_bytes.get)
+    for key in [k for k in small._groups if k != big] + [big]:
+        small.train(key)
+    assert list(small._cache["train"]) == [big]  # kept alone: no second large configuration beside it

@@ -27,13 +27,14 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pandas as pd
 
 from .configuration import (FAMILY_ORDER, PAPER_BEST, Q_ORDER, SOURCE_ORDER, Configuration, best_of, compared,
                             configurations, identical_families, learned, swept_columns)
-from .fitness import Fitness, fitness
+from .fitness import Fitness, add_run_times, fitness
 from .paper_claims import (BY_CONSTRUCTION, CONTRADICTED, EPISODES, INFORMATION, NOT_CHECKED, REPRODUCED, RUNS,
                            UNDECIDED, Claim, Comparison, claims, claims_frame, claims_markdown)
 from .paper_figures import draw, draw_figures
@@ -54,14 +55,15 @@ __all__ = ["BEST_OF", "BY_CONSTRUCTION", "CONTRADICTED", "EPISODES", "FAMILY_ORD
 log = logging.getLogger("dribble")
 
 
-def sweep_fitness(configs: dict[str, Configuration], settings: Settings) -> Fitness | None:
+def sweep_fitness(configs: dict[str, Configuration], settings: Settings, per_run: bool = True) -> Fitness | None:
     """F of every trained configuration, t_max taken over Figure 5's comparison (the pick of each
-    method) when the sweep has two of them, else over every trained configuration; None without training."""
+    method) when the sweep has two of them, else over every trained configuration; None without training.
+    ``per_run``: with each run's crossings (:func:`.fitness.add_run_times`)."""
     trained = [c for c in configs.values() if c.trained]
     if not trained:
         return None
     picks = compared(configs)
-    return fitness(trained, settings, compared=[c.label for c in picks] if len(picks) >= 2 else None)
+    return fitness(trained, settings, per_run, compared=[c.label for c in picks] if len(picks) >= 2 else None)
 
 
 def report(episodes, out_dir: Path, settings: Settings | None = None,
@@ -84,8 +86,19 @@ def report(episodes, out_dir: Path, settings: Settings | None = None,
     configs = configurations(rows, families)
     for c in configs.values():  # one read of each configuration's rows for what several parts ask of them
         c.summarize()
-    fit = sweep_fitness(configs, settings)
-    written: dict[str, Path] = draw(configs, out_dir, settings, fit) if figures else {}
+    fit = sweep_fitness(configs, settings, per_run=False)
+    trained = [c for c in configs.values() if c.trained]
+    # Each run's F (MATLAB's rloess of every run's curves, on every core) is computed on a thread of its own
+    # while the figures are drawn (one core, most of it in matplotlib), when the training rows are all in
+    # memory: two threads reading configurations in turn would only read them again.
+    overlap = fit is not None and figures and rows.holds_training(c.key for c in trained)
+    with ThreadPoolExecutor(1) as pool:
+        runs = pool.submit(add_run_times, fit, trained, settings) if overlap else None
+        if fit is not None and not overlap:
+            add_run_times(fit, trained, settings)
+        written: dict[str, Path] = draw(configs, out_dir, settings, fit) if figures else {}
+    if runs is not None:
+        runs.result()  # its error, if it failed
 
     uniform = table2(configs, settings.window)
     table = table2(configs, settings.window, per_row=True)  # the paper's table, each row as it was made

@@ -12,6 +12,7 @@ Per run, the same rules on each run's own smoothed curves with the t_max the mea
 from __future__ import annotations
 
 import hashlib
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
@@ -34,23 +35,26 @@ def _smoothed(rows: np.ndarray, settings: Settings) -> np.ndarray:
     the rows' content and handed out again (a copy), not smoothed again."""
     key = (hashlib.blake2b(np.ascontiguousarray(rows).tobytes(), digest_size=16).digest(), rows.shape,
            rows.dtype.str, settings.smoother, settings.span, settings.smooth)
-    if key in _SMOOTHED:
-        _SMOOTHED.move_to_end(key)
-        return _SMOOTHED[key].copy()
+    with _SMOOTHED_LOCK:
+        if key in _SMOOTHED:
+            _SMOOTHED.move_to_end(key)
+            return _SMOOTHED[key].copy()
     if settings.smoother == "rloess":
         out = rloess(rows, settings.span)
     else:
         out = np.full(rows.shape, np.nan)
         w = max(1, min(settings.smooth, rows.shape[-1]))
         out[..., w - 1:] = th.smooth_rows(rows, w)
-    _SMOOTHED[key] = out.copy()
-    while len(_SMOOTHED) > SMOOTHED_KEPT:
-        _SMOOTHED.popitem(last=False)
+    with _SMOOTHED_LOCK:
+        _SMOOTHED[key] = out.copy()
+        while len(_SMOOTHED) > SMOOTHED_KEPT:
+            _SMOOTHED.popitem(last=False)
     return out
 
 
 SMOOTHED_KEPT = 4  # results of _smoothed kept: a configuration's two per-run curves, and the one before's
 _SMOOTHED: OrderedDict = OrderedDict()
+_SMOOTHED_LOCK = threading.Lock()  # the report smooths each run's curves on a thread of its own
 
 
 def smoothed_mean(c: Configuration, column: str, settings: Settings) -> np.ndarray:
@@ -95,13 +99,19 @@ def fitness(configs: list[Configuration], settings: Settings, per_run: bool = Tr
                                               if compared is None or k in compared])
     out = Fitness(t_max, {k: th.fitness(t[k], pct[k], t_max) for k in t})
     if per_run:
-        for c in configs:
-            run_t = _smoothed(th.run_curves(c.train, "t_dp").to_numpy(), settings)
-            run_pct = _smoothed(th.run_curves(c.train, "pct_t_fs").to_numpy(), settings)
-            runs = th.fitness(run_t, run_pct, t_max)
-            out.run_times[c.label] = {(float(x), settings.crossing): th.crossings(runs, x, settings.crossing)
-                                      for x in settings.thresholds}
+        add_run_times(out, configs, settings)
     return out
+
+
+def add_run_times(fit: Fitness, configs: list[Configuration], settings: Settings) -> None:
+    """Into ``fit``, each run's crossing of each threshold, from F of its own smoothed curves with the
+    t_max the mean curves share (the report computes them while its figures are drawn)."""
+    for c in configs:
+        run_t = _smoothed(th.run_curves(c.train, "t_dp").to_numpy(), settings)
+        run_pct = _smoothed(th.run_curves(c.train, "pct_t_fs").to_numpy(), settings)
+        runs = th.fitness(run_t, run_pct, fit.t_max)
+        fit.run_times[c.label] = {(float(x), settings.crossing): th.crossings(runs, x, settings.crossing)
+                                  for x in settings.thresholds}
 
 
 RESAMPLES = 200  # bootstrap resamples of the runs for a mean curve's time to threshold (each smooths 2 curves a method)

@@ -10,6 +10,7 @@ numbered (:func:`dribble.replicates.number_replicates`).
 """
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from pathlib import Path
 
@@ -22,6 +23,7 @@ CACHE_BYTES = 384 * 2**20  # the training rows a FileRows keeps in memory (all o
 # what the report reads of training rows (their identity is the configuration's first row): the job, the
 # configuration, noise and steps are left out, a quarter of the bytes of 3 million rows
 NOT_IN_TRAINING_ROWS = ("job", "configuration", "noise", "steps")
+READ_GROUPS = 8  # row groups read at once (16,384 rows each), filtered before the next are read
 Part = tuple[pd.DataFrame, pd.DataFrame, list]  # training rows, test rows, the (seed, run) of each replicate
 
 
@@ -44,14 +46,20 @@ class FrameRows:
         self._parts = dict(tuple(rows.groupby([self.pool, "phase"], sort=False, observed=True)))
         self._empty = rows.iloc[:0]
         self._numbered: dict = {}
+        self._lock = threading.Lock()  # the report reads from two threads (its figures, each run's F)
 
     def part(self, key) -> Part:
-        if key not in self._numbered:
-            train = self._parts.get((key, "train"), self._empty)
-            self._numbered[key] = number_replicates(train.drop(columns=[c for c in NOT_IN_TRAINING_ROWS
-                                                                        if c in train.columns]),
-                                                    self._parts.get((key, "test"), self._empty))
-        return self._numbered[key]
+        with self._lock:
+            if key not in self._numbered:
+                train = self._parts.get((key, "train"), self._empty)
+                self._numbered[key] = number_replicates(train.drop(columns=[c for c in NOT_IN_TRAINING_ROWS
+                                                                            if c in train.columns]),
+                                                        self._parts.get((key, "test"), self._empty))
+            return self._numbered[key]
+
+    def holds_training(self, keys) -> bool:
+        """Whether the training rows of configurations ``keys`` are all in memory (here, always)."""
+        return True
 
     def train(self, key) -> pd.DataFrame:
         return self.part(key)[0]
@@ -82,6 +90,7 @@ class FileRows:
         self._file = pq.ParquetFile(self.path, read_dictionary=text, page_checksum_verification=True)
         self._columns = [c for c in names if c in columns.SWEEP_COLUMNS]
         self._groups = self._groups_by_configuration(names.index("configuration"))
+        self._phases = self._phases_by_group(names.index("phase"))
         self.heads = pd.concat([self._head(k) for k in self._groups], ignore_index=True).sort_values(
             "job", kind="stable").reset_index(drop=True)
         # per phase, {configuration: (rows, bytes)}, least recently used first, and the bytes it may hold: the
@@ -90,6 +99,7 @@ class FileRows:
         self._cache: dict[str, OrderedDict] = {"train": OrderedDict(), "test": OrderedDict()}
         self._cache_bytes = {"train": cache_bytes, "test": cache_bytes // 2}
         self._pairs: dict = {}  # each configuration's (seed, run) replicates, kept once its rows are numbered
+        self._lock = threading.RLock()  # the report reads from two threads (its figures, each run's F)
 
     def _groups_by_configuration(self, index: int) -> dict[int, list[int]]:
         """The row groups of each configuration, from their statistics (or their column, without any); the
@@ -108,6 +118,16 @@ class FileRows:
                 out.setdefault(v, []).append(g)
         return out
 
+    def _phases_by_group(self, index: int) -> dict[int, str]:
+        """The phase of each row group that holds one (its statistics say so: a job writes its training
+        rows, then its test rows, so almost every row group holds one phase); the others hold both."""
+        out = {}
+        for g in range(self._file.metadata.num_row_groups):
+            stats = self._file.metadata.row_group(g).column(index).statistics
+            if stats is not None and stats.has_min_max and stats.min == stats.max:
+                out[g] = str(stats.min)
+        return out
+
     def _head(self, key: int) -> pd.DataFrame:
         groups = self._groups[key]
         for g in groups:  # its first training row, else its first row
@@ -119,18 +139,26 @@ class FileRows:
         return table[table["configuration"] == key].head(1)
 
     def _read(self, key, phase: str, names: list[str]) -> pd.DataFrame:
-        """One configuration's rows of one phase: its row groups, the rows of other phases (and, in a row
-        group that is not its alone, of other configurations) left out in arrow, each column handed to
-        pandas as it is converted (the arrow copy freed as it goes)."""
+        """One configuration's rows of one phase: its row groups read :data:`READ_GROUPS` at a time, the rows
+        of other phases (and, in a row group that is not its alone, of other configurations) left out in
+        arrow as they are read, then each column handed to pandas as it is converted (the arrow copy freed
+        as it goes): the phase's rows and one batch of row groups in memory at once, never the whole."""
         import pyarrow as pa
         import pyarrow.compute as pc
 
-        groups = self._groups.get(key, [])
-        table = self._file.read_row_groups(groups, columns=list(dict.fromkeys([*names, "phase", "configuration"])))
-        mask = pc.equal(pc.cast(table.column("phase"), "string"), phase)
-        if not all(g in self._own for g in groups):
-            mask = pc.and_(mask, pc.equal(table.column("configuration"), key))
-        table = table.filter(mask).select(names)
+        groups = [g for g in self._groups.get(key, []) if self._phases.get(g, phase) == phase]  # others: none of its rows
+        read = list(dict.fromkeys([*names, "phase", "configuration"]))
+        parts = []
+        for at in range(0, len(groups), READ_GROUPS):
+            batch = groups[at:at + READ_GROUPS]
+            table = self._file.read_row_groups(batch, columns=read)
+            mask = pc.equal(pc.cast(table.column("phase"), "string"), phase)
+            if not all(g in self._own for g in batch):
+                mask = pc.and_(mask, pc.equal(table.column("configuration"), key))
+            parts.append(table.filter(mask).select(names))
+            del table, mask
+        table = pa.concat_tables(parts) if parts else self._file.read_row_groups([], columns=read).select(names)
+        del parts
         rows = table.to_pandas(split_blocks=True, self_destruct=True)
         del table
         pa.default_memory_pool().release_unused()  # arrow's allocator keeps what it freed otherwise
@@ -139,7 +167,16 @@ class FileRows:
     def _names(self, phase: str) -> list[str]:
         return [c for c in self._columns if phase == "test" or c not in NOT_IN_TRAINING_ROWS]
 
+    def holds_training(self, keys) -> bool:
+        """Whether the training rows of configurations ``keys`` are all in the cache."""
+        with self._lock:
+            return all(k in self._cache["train"] for k in keys)
+
     def _rows(self, key, phase: str) -> pd.DataFrame:
+        with self._lock:
+            return self._rows_unlocked(key, phase)
+
+    def _rows_unlocked(self, key, phase: str) -> pd.DataFrame:
         """A configuration's rows of one phase, replicates numbered: from the cache, else read. Each phase
         is cached on its own: the test rows (a tenth of the training rows or less) stay while the report
         reads the training rows of other configurations."""
@@ -159,10 +196,14 @@ class FileRows:
 
     def _keep(self, phase: str, key, rows: pd.DataFrame) -> None:
         """Into the phase's cache, the least recently used rows out while it holds more than its bytes (never
-        the last)."""
-        cache = self._cache[phase]
-        cache[key] = (rows, int(rows.memory_usage(index=True, deep=False).sum()))
-        while len(cache) > 1 and sum(size for _, size in cache.values()) > self._cache_bytes[phase]:
+        the last). Rows of more than a third of its bytes are kept alone: the report asks what it needs of
+        a configuration while it holds its rows, so a second large configuration kept would save no read."""
+        cache, budget = self._cache[phase], self._cache_bytes[phase]
+        size = int(rows.memory_usage(index=True, deep=False).sum())
+        for other in [k for k, (_, s) in cache.items() if size > budget // 3 or s > budget // 3]:
+            del cache[other]
+        cache[key] = (rows, size)
+        while len(cache) > 1 and sum(s for _, s in cache.values()) > budget:
             cache.popitem(last=False)
 
     def train(self, key) -> pd.DataFrame:
