@@ -209,6 +209,14 @@ def grid(train: pd.DataFrame) -> tuple[np.ndarray, np.ndarray] | None:
     return runs[:, 0], episodes[0]
 
 
+def run_level(train: pd.DataFrame) -> pd.DataFrame:
+    """One row per run: its final-window mean of each measure and of the reward sum (the run-level
+    values every mean over runs, its SE and CI rest on)."""
+    late = _final_rows(train, FINAL_WINDOW_START)
+    per_run = late.groupby("run")[["t_dp", "pct_t_fs", "reward_x", "reward_y", "reward_theta", "fitness"]].mean()
+    return per_run.assign(reward_sum=per_run[["reward_x", "reward_y", "reward_theta"]].sum(axis=1))
+
+
 def run_curves(train: pd.DataFrame, column: str) -> pd.DataFrame:
     """The measure as a runs x episodes frame (one row per run): the column reshaped when the rows are
     a complete grid (:func:`grid`), else pivoted (a missing episode is NaN)."""

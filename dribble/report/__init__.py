@@ -32,6 +32,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from ..thresholds import run_level
 from .configuration import (FAMILY_ORDER, PAPER_BEST, Q_ORDER, SOURCE_ORDER, Configuration, best_of, compared,
                             configurations, identical_families, learned, swept_columns)
 from .fitness import Fitness, add_run_times, fitness
@@ -41,7 +42,7 @@ from .paper_figures import draw, draw_figures
 from .rows import FileRows, FrameRows, sweep_rows
 from .settings import Settings
 from .summary import invariance_markdown, summary_markdown
-from .tables import (BEST_OF, GROUPS, best_of_groups, best_of_k, paper_table, run_level, run_values, table2,
+from .tables import (BEST_OF, GROUPS, best_of_groups, best_of_k, paper_table, run_values, table2,
                      table2_episodes, table2_markdown, table2_runs, training_table)
 
 # What ``from dribble.report import X`` gives: the entry point and the parts a caller composes.

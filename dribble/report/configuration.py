@@ -104,10 +104,8 @@ class Configuration:
 
     @functools.cached_property
     def run_level(self) -> pd.DataFrame:
-        """One row per trained run: its final-window values (:func:`dribble.report.tables.run_level`), once."""
-        from .tables import run_level
-
-        return run_level(self.train)
+        """One row per trained run: its final-window values (:func:`dribble.thresholds.run_level`), once."""
+        return th.run_level(self.train)
 
     def mean_over_runs(self, column: str) -> np.ndarray:
         """The measure's mean over runs at each episode (its runs x episodes curves' column means), once."""

@@ -165,14 +165,6 @@ def _table2_lines(ours: pd.DataFrame, paper: pd.DataFrame) -> list[str]:
 RUN_MEASURES = ("t_dp", "pct_t_fs", "reward_sum", "fitness")
 
 
-def run_level(train: pd.DataFrame) -> pd.DataFrame:
-    """One row per run: its final-window mean of each measure and of the reward sum (the run-level
-    values every mean over runs, its SE and CI rest on)."""
-    late = th._final_rows(train, th.FINAL_WINDOW_START)
-    per_run = late.groupby("run")[["t_dp", "pct_t_fs", "reward_x", "reward_y", "reward_theta", "fitness"]].mean()
-    return per_run.assign(reward_sum=per_run[["reward_x", "reward_y", "reward_theta"]].sum(axis=1))
-
-
 def training_table(configs: dict[str, Configuration], settings: Settings, fit: Fitness | None = None) -> pd.DataFrame:
     """Per trained configuration: final-window values (mean over runs, with the number of runs, the
     SE and the 95 % bootstrap CI over runs); F of its smoothed mean curve (first, last, highest and
