@@ -82,8 +82,8 @@ def _runs_table(runs=4, episodes=6, seed=0):
     rng = np.random.default_rng(seed)
     import pandas as pd
 
-    return pd.DataFrame({"run": np.repeat(np.arange(runs), episodes), "episode": np.tile(np.arange(1, episodes + 1), runs),
-                         "t_dp": rng.random(runs * episodes) * 100})
+    return pd.DataFrame({"run": np.repeat(np.arange(runs), episodes),
+                         "episode": np.tile(np.arange(1, episodes + 1), runs), "t_dp": rng.random(runs * episodes) * 100})
 
 
 def _pivot(train, index, columns):
@@ -144,5 +144,6 @@ def test_identical_runs_are_found_by_their_digest_in_any_row_order():
     assert th.curves_identical([base, same])
     assert not identical_runs([config(base), config(changed)]) and not th.curves_identical([base, changed])
     assert not identical_runs([config(base)]), "one configuration is not identical runs"
-    assert not identical_runs([config(with_nan), config(with_nan.copy())]) and not th.curves_identical([with_nan, with_nan])
+    assert not identical_runs([config(with_nan), config(with_nan.copy())])
+    assert not th.curves_identical([with_nan, with_nan])
     assert not identical_runs([config(base), config(base.iloc[:-6])])  # a run fewer

@@ -100,7 +100,7 @@ def _small_row_groups(tables, tmp_path, monkeypatch):
     return path
 
 
-def test_a_phase_is_read_from_the_row_groups_that_hold_it_and_gives_the_rows_of_every_group(tables, tmp_path, monkeypatch):
+def test_a_phase_is_read_from_the_row_groups_that_hold_it_as_every_group_gives_it(tables, tmp_path, monkeypatch):
     path = _small_row_groups(tables, tmp_path, monkeypatch)
     rows, every = FileRows(path), FileRows(path)
     every._phases = {}  # as if no row group's statistics said its phase: every one of the configuration's is read
@@ -127,7 +127,7 @@ def test_a_phase_is_read_from_the_row_groups_that_hold_it_and_gives_the_rows_of_
             assert other and not set(other) & set(read)
 
 
-def test_test_rows_stay_cached_while_training_rows_come_and_go_and_large_rows_are_kept_alone(tables, tmp_path, monkeypatch):
+def test_test_rows_stay_while_training_rows_come_and_go_and_large_ones_are_kept_alone(tables, tmp_path, monkeypatch):
     path = _small_row_groups(tables, tmp_path, monkeypatch)
     sizes = FileRows(path)
     train_bytes = {k: int(sizes.train(k).memory_usage(index=True).sum()) for k in sizes._groups}
@@ -142,7 +142,8 @@ def test_test_rows_stay_cached_while_training_rows_come_and_go_and_large_rows_ar
     assert len(rows._cache["train"]) == 1
     assert set(rows._cache["test"]) == set(rows._groups)  # read with their training rows, never pushed out by them
     reads = []
-    monkeypatch.setattr(rows, "_read", lambda key, phase, names: reads.append((key, phase)) or FileRows._read(rows, key, phase, names))
+    read = FileRows._read
+    monkeypatch.setattr(rows, "_read", lambda key, phase, names: reads.append((key, phase)) or read(rows, key, phase, names))
     for key in rows._groups:
         rows.test(key)
     assert not reads  # Table 2 reads no training rows again

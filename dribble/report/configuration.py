@@ -114,7 +114,8 @@ class Configuration:
         return self._means[column]
 
     def episode_mean(self, column: str) -> pd.Series:
-        """The measure averaged over runs at each episode, by episode (as :func:`dribble.thresholds.mean_curve`), once."""
+        """The measure averaged over runs at each episode, by episode (as :func:`dribble.thresholds.mean_curve`),
+        once."""
         if ("episode", column) not in self._means:
             self._means[("episode", column)] = self.train.groupby("episode")[column].mean().sort_index()
         return self._means[("episode", column)]

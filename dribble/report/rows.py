@@ -3,10 +3,10 @@
 :class:`FrameRows` serves a table in memory (a job's, or one built by hand); :class:`FileRows` a
 collected table on disk (``SWEEP_DIR/episodes.parquet``): it reads one configuration's row groups
 when the report first asks for them (a collection writes its table a configuration at a time, so no
-row group holds two) and keeps the most recently used ones up to :data:`CACHE_BYTES`, a phase (training
-or test rows) at a time, so the report's memory does not grow with the sweep's rows. Both give each configuration's first row (what
-it is: its identity, label, swept values) and its training and test rows with their replicates
-numbered (:func:`dribble.replicates.number_replicates`).
+row group holds two) and keeps the most recently used ones up to :data:`CACHE_BYTES`, a phase
+(training or test rows) at a time, so the report's memory does not grow with the sweep's rows. Both
+give each configuration's first row (what it is: its identity, label, swept values) and its training
+and test rows with their replicates numbered (:func:`dribble.replicates.number_replicates`).
 """
 from __future__ import annotations
 
@@ -19,7 +19,8 @@ import pandas as pd
 from .. import columns
 from ..replicates import number_replicates, renumbered
 
-CACHE_BYTES = 384 * 2**20  # the training rows a FileRows keeps in memory (all of a 100-run paper sweep's), and half as much test rows
+# the training rows a FileRows keeps in memory (all of a 100-run paper sweep's), and half as much of test rows
+CACHE_BYTES = 384 * 2**20
 # what the report reads of training rows (their identity is the configuration's first row): the job, the
 # configuration, noise and steps are left out, a quarter of the bytes of 3 million rows
 NOT_IN_TRAINING_ROWS = ("job", "configuration", "noise", "steps")
@@ -146,7 +147,8 @@ class FileRows:
         import pyarrow as pa
         import pyarrow.compute as pc
 
-        groups = [g for g in self._groups.get(key, []) if self._phases.get(g, phase) == phase]  # others: none of its rows
+        # the row groups that hold the phase (the others hold none of its rows)
+        groups = [g for g in self._groups.get(key, []) if self._phases.get(g, phase) == phase]
         read = list(dict.fromkeys([*names, "phase", "configuration"]))
         parts = []
         for at in range(0, len(groups), READ_GROUPS):
