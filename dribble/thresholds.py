@@ -174,16 +174,14 @@ def runs_digest(train: pd.DataFrame, columns=CURVE_COLUMNS) -> bytes | None:
 def curves_identical(trains, columns=CURVE_COLUMNS) -> bool:
     """True when every configuration (at least two) produced exactly the same per-run numbers. ``trains``
     may be a generator: one configuration's rows are looked at at a time."""
-    key = ["run", "episode"]
-    ref, seen = None, 0
-    for train in trains:
-        values = train.sort_values(key)[list(columns)].to_numpy()
-        if ref is None:
-            ref = values
-        elif values.shape != ref.shape or not np.array_equal(values, ref):
-            return False
-        seen += 1
-    return seen >= 2
+    return digests_identical(runs_digest(train, columns) for train in trains)
+
+
+def digests_identical(digests) -> bool:
+    """True when there are at least two :func:`runs_digest` digests and all are the same one (None, a
+    NaN's, equals nothing)."""
+    digests = list(digests)
+    return len(digests) >= 2 and None not in digests and len(set(digests)) == 1
 
 
 # -- per run: the run-level values the statistics rest on -----------------------------------------

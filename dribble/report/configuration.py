@@ -224,8 +224,7 @@ def compared(configs: dict[str, Configuration]) -> list[Configuration]:
 def identical_runs(configs) -> bool:
     """True when every configuration (at least two) produced exactly the same per-run numbers
     (:func:`dribble.thresholds.curves_identical`), each configuration's rows read once for every question."""
-    digests = [c.runs_digest for c in configs]
-    return len(digests) >= 2 and None not in digests and len(set(digests)) == 1
+    return th.digests_identical(c.runs_digest for c in configs)
 
 
 def identical_families(configs: dict[str, Configuration]) -> list[str]:
